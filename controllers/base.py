@@ -1,0 +1,59 @@
+"""The one interface all controllers share: N independent channels updated at once.
+
+    ctrl = SomeController(n_channels=6, dt=5e-4, plant=NominalPlant(...), **params)
+    ctrl.reset()
+    u = ctrl.update(t, x_ref, v_ref, a_ref, x, v)            # arrays of shape (N,), returns (N,)
+    u = ctrl.update(t, x_ref, v_ref, a_ref, x, v, p1=p1, p2=p2)  # controllers that use pressures
+
+Units are the caller's (the platform uses metres, m/s, m/s^2, Pa). Commands are normalised valve
+openings; `u_max` clips them. `dt` [s] is the controller's sample period (zero-order hold between
+updates). Controllers see references and sensor readings only, never the simulator.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import ClassVar
+
+import numpy as np
+
+from controllers.errors import ParameterError
+
+
+class Controller:
+    """Base class: validation of shapes and finiteness, `reset`, `update`, `estimates`."""
+
+    name: ClassVar[str] = "controller"
+    uses_pressures: ClassVar[bool] = False
+
+    def __init__(self, n_channels: int, dt: float):
+        if not isinstance(n_channels, (int, np.integer)) or n_channels < 1:
+            raise ParameterError(f"n_channels must be an integer >= 1, got {n_channels!r}")
+        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
+            raise ParameterError(f"dt must be a finite number > 0 [s], got {dt!r}")
+        self.n_channels = int(n_channels)
+        self.dt = float(dt)
+
+    def reset(self) -> None:
+        """Return to the initial internal state (integrators, adaptive parameters, filters)."""
+
+    def update(self, t, x_ref, v_ref, a_ref, x, v, p1=None, p2=None) -> np.ndarray:
+        raise NotImplementedError
+
+    def estimates(self) -> dict[str, np.ndarray]:
+        """Internal estimates worth plotting (e.g. AFSMC's f_hat, g_hat, h_hat), each shape (N,)."""
+        return {}
+
+    def _check(self, name: str, value) -> np.ndarray:
+        """Validate one input array: shape (N,) (a scalar is accepted for N == 1), finite."""
+        arr = np.asarray(value, dtype=float)
+        if arr.ndim == 0 and self.n_channels == 1:
+            arr = arr.reshape(1)
+        if arr.shape != (self.n_channels,):
+            raise ParameterError(
+                f"{type(self).__name__}.update: {name} must have shape ({self.n_channels},), "
+                f"got {arr.shape}"
+            )
+        if not np.all(np.isfinite(arr)):
+            raise ParameterError(f"{type(self).__name__}.update: {name} contains non-finite values")
+        return arr

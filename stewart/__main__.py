@@ -1,0 +1,3 @@
+from stewart.cli import main
+
+raise SystemExit(main())

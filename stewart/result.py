@@ -1,0 +1,122 @@
+"""The recorded time series of one run, saved as npz (never pickle)."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from stewart.errors import ConfigError
+
+# Arrays that every result has (shape (N, C) unless noted), then optional ones.
+REQUIRED_ARRAYS = ("t", "ref", "ref_vel", "pos", "vel", "u")
+OPTIONAL_ARRAYS = (
+    "spool",
+    "p1",
+    "p2",
+    "force",
+    "pose_ref",
+    "pose",
+    "qpos",
+    "qvel",
+    "closure_error",
+)
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """Time series of one run, one row per control step.
+
+    t [s] (N,); ref, pos [m] and ref_vel, vel [m/s] (N, C); u [-] valve command (N, C);
+    spool [-], p1, p2 [Pa], force [N] (N, C); pose_ref, pose (N, 7) position [m] + quaternion wxyz;
+    qpos (N, nq), qvel (N, nv); closure_error [m] (N,); estimates: name -> (N, C).
+    """
+
+    t: np.ndarray
+    ref: np.ndarray
+    ref_vel: np.ndarray
+    pos: np.ndarray
+    vel: np.ndarray
+    u: np.ndarray
+    physics_dt: float
+    control_dt: float
+    controller: str = ""
+    status: str = "ok"
+    error: str | None = None
+    spool: np.ndarray | None = None
+    p1: np.ndarray | None = None
+    p2: np.ndarray | None = None
+    force: np.ndarray | None = None
+    pose_ref: np.ndarray | None = None
+    pose: np.ndarray | None = None
+    qpos: np.ndarray | None = None
+    qvel: np.ndarray | None = None
+    closure_error: np.ndarray | None = None
+    estimates: dict[str, np.ndarray] = field(default_factory=dict)
+    wall_time_s: float = 0.0
+
+    def __post_init__(self):
+        n = len(self.t)
+        if self.status not in ("ok", "failed"):
+            raise ConfigError(f"status must be 'ok' or 'failed', got {self.status!r}")
+        for name in REQUIRED_ARRAYS[1:] + OPTIONAL_ARRAYS:
+            arr = getattr(self, name)
+            if arr is not None and len(arr) != n:
+                raise ConfigError(f"SimulationResult.{name} has {len(arr)} rows, t has {n}")
+        for key, arr in self.estimates.items():
+            if len(arr) != n:
+                raise ConfigError(f"SimulationResult.estimates[{key!r}] has {len(arr)} rows, t has {n}")
+
+    @property
+    def n_channels(self) -> int:
+        return self.ref.shape[1]
+
+    @property
+    def error_m(self) -> np.ndarray:
+        """Tracking error pos - ref [m], (N, C)."""
+        return self.pos - self.ref
+
+    def save_npz(self, path: str | Path) -> None:
+        arrays = {
+            name: getattr(self, name)
+            for name in REQUIRED_ARRAYS + OPTIONAL_ARRAYS
+            if getattr(self, name) is not None
+        }
+        for key, arr in self.estimates.items():
+            arrays[f"estimate_{key}"] = arr
+        meta = {
+            "physics_dt": self.physics_dt,
+            "control_dt": self.control_dt,
+            "controller": self.controller,
+            "status": self.status,
+            "error": self.error,
+            "wall_time_s": self.wall_time_s,
+        }
+        arrays["meta_json"] = np.array(json.dumps(meta))
+        np.savez_compressed(path, **arrays)
+
+    @classmethod
+    def load_npz(cls, path: str | Path) -> "SimulationResult":
+        with np.load(path, allow_pickle=False) as data:
+            meta = json.loads(str(data["meta_json"]))
+            kwargs = {name: data[name] for name in REQUIRED_ARRAYS}
+            for name in OPTIONAL_ARRAYS:
+                if name in data:
+                    kwargs[name] = data[name]
+            estimates = {
+                key[len("estimate_"):]: data[key] for key in data.files if key.startswith("estimate_")
+            }
+        return cls(**kwargs, estimates=estimates, **meta)
+
+    def truncated(self, n: int) -> "SimulationResult":
+        """The first n rows (used to keep what was recorded before a failure)."""
+        changes = {}
+        for name in REQUIRED_ARRAYS + OPTIONAL_ARRAYS:
+            arr = getattr(self, name)
+            if arr is not None:
+                changes[name] = arr[:n]
+        changes["estimates"] = {k: v[:n] for k, v in self.estimates.items()}
+        return dataclasses.replace(self, **changes)
