@@ -1,0 +1,176 @@
+"""What the environment does to a run: external wrenches, supply-pressure changes, payload changes,
+and the imperfections of the leg-length sensors.
+
+All are frozen, validated dataclasses; the simulation loop turns them into a per-step schedule.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from stewart.errors import ConfigError
+
+
+def _finite(name: str, value, *, positive=False, nonnegative=False) -> float:
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{name} must be a number, got {value!r}") from None
+    if not math.isfinite(value):
+        raise ConfigError(f"{name} must be finite, got {value!r}")
+    if positive and value <= 0:
+        raise ConfigError(f"{name} must be > 0, got {value!r}")
+    if nonnegative and value < 0:
+        raise ConfigError(f"{name} must be >= 0, got {value!r}")
+    return value
+
+
+def _vector3(name: str, value) -> tuple[float, float, float]:
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
+        raise ConfigError(f"{name} must be 3 finite numbers, got {value!r}")
+    return tuple(float(v) for v in arr)
+
+
+@dataclass(frozen=True)
+class WrenchPulse:
+    """A force [N] and torque [N m] on the platform, world frame, applied at the platform's centre of
+    mass from `start_s` for `duration_s` [s] (a step held to the end when duration_s is inf)."""
+
+    start_s: float
+    duration_s: float = math.inf
+    force_n: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    torque_n_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def __post_init__(self):
+        object.__setattr__(self, "start_s", _finite("WrenchPulse.start_s", self.start_s, nonnegative=True))
+        d = float(self.duration_s)
+        if not (d > 0):
+            raise ConfigError(f"WrenchPulse.duration_s must be > 0 (inf for a step), got {self.duration_s!r}")
+        object.__setattr__(self, "duration_s", d)
+        object.__setattr__(self, "force_n", _vector3("WrenchPulse.force_n", self.force_n))
+        object.__setattr__(self, "torque_n_m", _vector3("WrenchPulse.torque_n_m", self.torque_n_m))
+
+    def active(self, t: float) -> bool:
+        return self.start_s <= t < self.start_s + self.duration_s
+
+
+@dataclass(frozen=True)
+class SupplyPressureChange:
+    """The supply pressure becomes `supply_pressure_pa` [Pa] at `time_s` [s] (a pump or accumulator
+    drop); a linear ramp over `ramp_s` [s] when > 0."""
+
+    time_s: float
+    supply_pressure_pa: float
+    ramp_s: float = 0.0
+
+    def __post_init__(self):
+        object.__setattr__(self, "time_s", _finite("SupplyPressureChange.time_s", self.time_s, nonnegative=True))
+        object.__setattr__(
+            self,
+            "supply_pressure_pa",
+            _finite("SupplyPressureChange.supply_pressure_pa", self.supply_pressure_pa, positive=True),
+        )
+        object.__setattr__(self, "ramp_s", _finite("SupplyPressureChange.ramp_s", self.ramp_s, nonnegative=True))
+
+
+@dataclass(frozen=True)
+class PayloadChange:
+    """`added_mass_kg` [kg] (negative removes) joins the payload at `time_s` [s], at the payload's
+    centre of mass (a load dropped onto or lifted off the platform)."""
+
+    time_s: float
+    added_mass_kg: float
+
+    def __post_init__(self):
+        object.__setattr__(self, "time_s", _finite("PayloadChange.time_s", self.time_s, nonnegative=True))
+        object.__setattr__(self, "added_mass_kg", _finite("PayloadChange.added_mass_kg", self.added_mass_kg))
+
+
+@dataclass(frozen=True)
+class SensorModel:
+    """Leg-length sensor imperfections: white noise [m] (1 sigma), quantisation step [m] (0: none),
+    and velocity-measurement noise [m/s] (1 sigma). Noise is drawn from the run's seeded generator."""
+
+    position_noise_m: float = 0.0
+    quantization_m: float = 0.0
+    velocity_noise_m_s: float = 0.0
+
+    def __post_init__(self):
+        for name in ("position_noise_m", "quantization_m", "velocity_noise_m_s"):
+            object.__setattr__(self, name, _finite(f"SensorModel.{name}", getattr(self, name), nonnegative=True))
+
+    @property
+    def ideal(self) -> bool:
+        return self.position_noise_m == 0 and self.quantization_m == 0 and self.velocity_noise_m_s == 0
+
+    def measure(self, rng: np.random.Generator, x: np.ndarray, v: np.ndarray):
+        """Measured (position [m], velocity [m/s]) from the true ones."""
+        if self.ideal:
+            return x, v
+        xm = x
+        if self.position_noise_m > 0:
+            xm = xm + rng.normal(0.0, self.position_noise_m, size=x.shape)
+        if self.quantization_m > 0:
+            xm = np.round(xm / self.quantization_m) * self.quantization_m
+        vm = v
+        if self.velocity_noise_m_s > 0:
+            vm = vm + rng.normal(0.0, self.velocity_noise_m_s, size=v.shape)
+        return xm, vm
+
+
+@dataclass(frozen=True)
+class Disturbances:
+    """Everything that happens to a run besides its reference motion."""
+
+    wrenches: tuple[WrenchPulse, ...] = ()
+    supply_changes: tuple[SupplyPressureChange, ...] = ()
+    payload_changes: tuple[PayloadChange, ...] = ()
+    sensor: SensorModel = field(default_factory=SensorModel)
+
+    def __post_init__(self):
+        for name, kind in (
+            ("wrenches", WrenchPulse),
+            ("supply_changes", SupplyPressureChange),
+            ("payload_changes", PayloadChange),
+        ):
+            items = tuple(getattr(self, name))
+            for item in items:
+                if not isinstance(item, kind):
+                    raise ConfigError(f"Disturbances.{name} must hold {kind.__name__} items, got {item!r}")
+            object.__setattr__(self, name, items)
+        if not isinstance(self.sensor, SensorModel):
+            raise ConfigError(f"Disturbances.sensor must be a SensorModel, got {self.sensor!r}")
+
+    def wrench_at(self, t: float) -> np.ndarray | None:
+        """Total (force, torque) (6,) on the platform at time t [s], or None when there is none."""
+        total = None
+        for w in self.wrenches:
+            if w.active(t):
+                if total is None:
+                    total = np.zeros(6)
+                total[:3] += w.force_n
+                total[3:] += w.torque_n_m
+        return total
+
+    def supply_pressure_at(self, t: float, nominal_pa: float) -> float:
+        """Supply pressure [Pa] at time t [s]: changes applied in time order."""
+        ps = nominal_pa
+        for change in sorted(self.supply_changes, key=lambda c: c.time_s):
+            if t < change.time_s:
+                break
+            if change.ramp_s > 0 and t < change.time_s + change.ramp_s:
+                frac = (t - change.time_s) / change.ramp_s
+                ps = ps + frac * (change.supply_pressure_pa - ps)
+                break
+            ps = change.supply_pressure_pa
+        return ps
+
+    def event_times(self) -> list[float]:
+        """Times at which something switches (for aligning the schedule)."""
+        times = [w.start_s for w in self.wrenches] + [w.start_s + w.duration_s for w in self.wrenches]
+        times += [c.time_s for c in self.supply_changes] + [p.time_s for p in self.payload_changes]
+        return sorted(t for t in times if math.isfinite(t))
