@@ -1,0 +1,477 @@
+"""Valve-controlled asymmetric cylinders, vectorised over legs (hydraulics.md sections 1 and 5).
+
+Two layers:
+- pure numpy functions (`signed_sqrt`, `valve_flows`, `pressure_rates`, `pressure_jacobian`,
+  `friction_force`, ...) that state the model plainly; tests and the linearisation use them;
+- `HydraulicLegs`, the production state of N legs, advanced by one compiled numba call per
+  physics step (`advance_into`): exact ZOH spool step, then one linearly implicit
+  (Rosenbrock-Euler) pressure step with the analytic 2x2 Jacobian, pressure *states* clipped.
+
+Conventions (docs/ARCHITECTURE.md): x [m] piston position from full retraction, v [m/s] > 0
+extending; p1 cap side, p2 rod side [Pa gauge]; spool in [-1, 1], u > 0 connects P->A and B->T.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.linalg
+from numba import njit
+from scipy.optimize import brentq
+
+from stewart.errors import ConfigError
+from stewart.hydraulic_params import HydraulicParams
+
+__all__ = [
+    "HydraulicLegs",
+    "signed_sqrt",
+    "signed_sqrt_slope",
+    "valve_edge_flows",
+    "valve_flows",
+    "chamber_volumes",
+    "pressure_rates",
+    "pressure_jacobian",
+    "chamber_force",
+    "friction_force",
+    "stribeck_excess",
+    "spool_zoh_matrices",
+    "linearly_implicit_step",
+    "steady_pressures",
+]
+
+
+# ---------------------------------------------------------------------------------------------
+# numpy reference functions
+# ---------------------------------------------------------------------------------------------
+def signed_sqrt(dp, p_cr):
+    """Regularised sign(dp) sqrt|dp| = dp / (dp^2 + p_cr^2)^(1/4) [sqrt(Pa)] (Simscape / Modelica regRoot).
+
+    Odd, C-infinity, slope 1/sqrt(p_cr) at 0, within (p_cr/dp)^2/4 relative of sqrt for |dp| >> p_cr.
+    """
+    dp = np.asarray(dp, dtype=float)
+    return dp / np.sqrt(np.sqrt(dp * dp + p_cr * p_cr))
+
+
+def signed_sqrt_slope(dp, p_cr):
+    """d signed_sqrt / d dp = (dp^2/2 + p_cr^2) / (dp^2 + p_cr^2)^(5/4) [1/sqrt(Pa)], always > 0."""
+    dp = np.asarray(dp, dtype=float)
+    s = dp * dp + p_cr * p_cr
+    return (0.5 * dp * dp + p_cr * p_cr) / (s * np.sqrt(np.sqrt(s)))
+
+
+def valve_edge_flows(spool, p1, p2, params: HydraulicParams, supply_pressure_pa=None):
+    """Turbulent flows of the four metering edges (Q_PA, Q_AT, Q_PB, Q_BT) [m^3/s].
+
+    Signed: a reversed pressure drop gives reverse flow (e.g. Q_PA < 0 when p1 > ps). The spool
+    opening is clipped to [-1, 1].
+    """
+    ps = params.supply_pressure_pa if supply_pressure_pa is None else supply_pressure_pa
+    pt, kv, pcr = params.tank_pressure_pa, params.valve_coefficient, params.transition_pressure_pa
+    u = np.clip(np.asarray(spool, dtype=float), -1.0, 1.0)
+    up, um = np.maximum(u, 0.0), np.maximum(-u, 0.0)
+    p1, p2 = np.asarray(p1, dtype=float), np.asarray(p2, dtype=float)
+    q_pa = kv * up * signed_sqrt(ps - p1, pcr)
+    q_at = kv * um * signed_sqrt(p1 - pt, pcr)
+    q_pb = kv * um * signed_sqrt(ps - p2, pcr)
+    q_bt = kv * up * signed_sqrt(p2 - pt, pcr)
+    return q_pa, q_at, q_pb, q_bt
+
+
+def valve_flows(spool, p1, p2, params: HydraulicParams, supply_pressure_pa=None):
+    """Net valve inflows (Q1, Q2) into the cap and rod chambers [m^3/s], incl. laminar null leakage.
+
+    Q1 = Q_PA - Q_AT + Kl (ps - p1) - Kl (p1 - pT), likewise Q2 (hydraulics.md 1.1).
+    """
+    ps = params.supply_pressure_pa if supply_pressure_pa is None else supply_pressure_pa
+    pt, kl = params.tank_pressure_pa, params.valve_null_leakage_m3_per_s_pa
+    q_pa, q_at, q_pb, q_bt = valve_edge_flows(spool, p1, p2, params, ps)
+    p1, p2 = np.asarray(p1, dtype=float), np.asarray(p2, dtype=float)
+    q1 = q_pa - q_at + kl * ((ps - p1) - (p1 - pt))
+    q2 = q_pb - q_bt + kl * ((ps - p2) - (p2 - pt))
+    return q1, q2
+
+
+def chamber_volumes(x, params: HydraulicParams):
+    """(V1, V2) [m^3]: V1 = V01 + A1 x, V2 = V02 + A2 (S - x), x clipped into [0, S] so V_i >= V0i."""
+    xc = np.clip(np.asarray(x, dtype=float), 0.0, params.stroke_m)
+    v1 = params.dead_volume_cap_m3 + params.cap_area_m2 * xc
+    v2 = params.dead_volume_rod_m3 + params.rod_area_m2 * (params.stroke_m - xc)
+    return v1, v2
+
+
+def pressure_rates(p1, p2, x, v, spool, params: HydraulicParams, supply_pressure_pa=None):
+    """(dp1/dt, dp2/dt) [Pa/s] of hydraulics.md 1.3/1.8 (continuity, internal and external leakage)."""
+    q1, q2 = valve_flows(spool, p1, p2, params, supply_pressure_pa)
+    v1, v2 = chamber_volumes(x, params)
+    p1, p2, v = (np.asarray(a, dtype=float) for a in (p1, p2, v))
+    qi = params.internal_leakage_m3_per_s_pa * (p1 - p2)
+    ce = params.external_leakage_m3_per_s_pa
+    beta = params.bulk_modulus_pa
+    dp1 = beta / v1 * (q1 - params.cap_area_m2 * v - qi - ce * p1)
+    dp2 = beta / v2 * (q2 + params.rod_area_m2 * v + qi - ce * p2)
+    return dp1, dp2
+
+
+def pressure_jacobian(p1, p2, x, spool, params: HydraulicParams, supply_pressure_pa=None):
+    """Analytic d(dp1/dt, dp2/dt)/d(p1, p2): (J11, J12, J21, J22) [1/s] (hydraulics.md 5.2)."""
+    ps = params.supply_pressure_pa if supply_pressure_pa is None else supply_pressure_pa
+    pt, kv, pcr = params.tank_pressure_pa, params.valve_coefficient, params.transition_pressure_pa
+    kl, ci = params.valve_null_leakage_m3_per_s_pa, params.internal_leakage_m3_per_s_pa
+    ce, beta = params.external_leakage_m3_per_s_pa, params.bulk_modulus_pa
+    u = np.clip(np.asarray(spool, dtype=float), -1.0, 1.0)
+    up, um = np.maximum(u, 0.0), np.maximum(-u, 0.0)
+    p1, p2 = np.asarray(p1, dtype=float), np.asarray(p2, dtype=float)
+    dq1 = -kv * (up * signed_sqrt_slope(ps - p1, pcr) + um * signed_sqrt_slope(p1 - pt, pcr)) - 2 * kl
+    dq2 = -kv * (um * signed_sqrt_slope(ps - p2, pcr) + up * signed_sqrt_slope(p2 - pt, pcr)) - 2 * kl
+    v1, v2 = chamber_volumes(x, params)
+    return (beta / v1 * (dq1 - ci - ce), beta / v1 * ci, beta / v2 * ci, beta / v2 * (dq2 - ci - ce))
+
+
+def chamber_force(p1, p2, params: HydraulicParams):
+    """A1 p1 - A2 p2 [N], positive extending."""
+    return params.cap_area_m2 * np.asarray(p1, dtype=float) - params.rod_area_m2 * np.asarray(p2, dtype=float)
+
+
+def friction_force(v, params: HydraulicParams):
+    """Seal friction [N] opposing v: [Fc + (Fs - Fc) exp(-(v/vs)^2)] tanh(v/v_eps) + b v (hydraulics.md 1.4)."""
+    v = np.asarray(v, dtype=float)
+    fc, fs = params.coulomb_friction_n, params.static_friction_n
+    vs, ve = params.stribeck_velocity_m_per_s, params.friction_regularization_velocity_m_per_s
+    return (fc + (fs - fc) * np.exp(-((v / vs) ** 2))) * np.tanh(v / ve) + params.viscous_friction_n_s_per_m * v
+
+
+def stribeck_excess(v, params: HydraulicParams):
+    """friction_force - b v - Fc tanh(v/v_eps) = (Fs - Fc) exp(-(v/vs)^2) tanh(v/v_eps) [N].
+
+    The co-simulation gives b to MuJoCo joint damping and Fc to frictionloss, and applies only this.
+    """
+    v = np.asarray(v, dtype=float)
+    fc, fs = params.coulomb_friction_n, params.static_friction_n
+    vs, ve = params.stribeck_velocity_m_per_s, params.friction_regularization_velocity_m_per_s
+    return (fs - fc) * np.exp(-((v / vs) ** 2)) * np.tanh(v / ve)
+
+
+def spool_zoh_matrices(omega_rad_s: float, zeta: float, dt: float):
+    """Exact ZOH discretisation of x_v'' = w^2 (u - x_v) - 2 z w x_v': (Ad (2,2), Bd (2,)).
+
+    [x_v, x_v']_{n+1} = Ad [x_v, x_v']_n + Bd u_n, exact for u constant over the step.
+    """
+    if not (dt > 0 and math.isfinite(dt)):
+        raise ConfigError(f"dt = {dt!r} is out of range; valid: finite > 0 [s]")
+    a = np.array([[0.0, 1.0, 0.0], [-omega_rad_s**2, -2 * zeta * omega_rad_s, omega_rad_s**2],
+                  [0.0, 0.0, 0.0]])
+    e = scipy.linalg.expm(a * dt)  # augmented-matrix trick: [[Ad, Bd], [0, 1]]
+    return e[:2, :2].copy(), e[:2, 2].copy()
+
+
+def linearly_implicit_step(state, x, v, u_cmd, dt, params: HydraulicParams, supply_pressure_pa=None,
+                           spool_matrices=None):
+    """numpy reference of the production step; returns the new state (n, 4) (input untouched).
+
+    1. spool: exact ZOH step with u_cmd, then clip to [-1, 1] (rate zeroed at the stop);
+    2. pressures: (I - dt J(p_n)) dp = dt f(p_n, x, v, spool_{n+1}), then clip to [p_min, p_max].
+    """
+    ps = params.supply_pressure_pa if supply_pressure_pa is None else supply_pressure_pa
+    ad, bd = spool_matrices if spool_matrices is not None else spool_zoh_matrices(
+        params.spool_omega_rad_s, params.spool_damping_ratio, dt)
+    s = np.array(state, dtype=float, copy=True)
+    u = np.asarray(u_cmd, dtype=float)
+    xs = ad[0, 0] * s[:, 2] + ad[0, 1] * s[:, 3] + bd[0] * u
+    xr = ad[1, 0] * s[:, 2] + ad[1, 1] * s[:, 3] + bd[1] * u
+    hit = np.abs(xs) > 1.0
+    xs = np.clip(xs, -1.0, 1.0)
+    xr = np.where(hit, 0.0, xr)
+    p1, p2 = s[:, 0], s[:, 1]
+    f1, f2 = pressure_rates(p1, p2, x, v, xs, params, ps)
+    j11, j12, j21, j22 = pressure_jacobian(p1, p2, x, xs, params, ps)
+    m11, m12, m21, m22 = 1.0 - dt * j11, -dt * j12, -dt * j21, 1.0 - dt * j22
+    det = m11 * m22 - m12 * m21
+    r1, r2 = dt * f1, dt * f2
+    d1 = (m22 * r1 - m12 * r2) / det
+    d2 = (m11 * r2 - m21 * r1) / det
+    pmax = params.pressure_ceiling_pa(ps)
+    s[:, 0] = np.clip(p1 + d1, params.min_pressure_pa, pmax)
+    s[:, 1] = np.clip(p2 + d2, params.min_pressure_pa, pmax)
+    s[:, 2], s[:, 3] = xs, xr
+    return s
+
+
+def steady_pressures(x, v, spool, params: HydraulicParams, supply_pressure_pa=None, p_init=None,
+                     tol_pa=1e-6, max_iter=100):
+    """(p1, p2) [Pa] with dp/dt = 0 at given x, v, spool (scalars), by damped Newton on the 2x2 system.
+
+    Raises ConfigError when no steady state exists within [p_min, p_max] (e.g. no leakage at null).
+    """
+    p = np.array(p_init if p_init is not None else
+                 [0.5 * (params.supply_pressure_pa + params.tank_pressure_pa)] * 2, dtype=float)
+    def res(q):
+        return np.array(pressure_rates(q[0], q[1], x, v, spool, params, supply_pressure_pa))
+    r = res(p)
+    for _ in range(max_iter):
+        j11, j12, j21, j22 = pressure_jacobian(p[0], p[1], x, spool, params, supply_pressure_pa)
+        jac = np.array([[j11, j12], [j21, j22]], dtype=float)
+        step = np.linalg.solve(jac, -r)
+        lam = 1.0
+        while True:  # backtracking keeps Newton safe across the sqrt knee at p_cr
+            q = p + lam * step
+            rq = res(q)
+            if np.linalg.norm(rq) < np.linalg.norm(r) or lam < 1e-6:
+                break
+            lam *= 0.5
+        p, r = q, rq
+        if np.max(np.abs(lam * step)) < tol_pa:
+            return float(p[0]), float(p[1])
+    raise ConfigError(f"steady_pressures: no steady state at x={x}, v={v}, spool={spool}")
+
+
+# ---------------------------------------------------------------------------------------------
+# compiled production kernel
+# ---------------------------------------------------------------------------------------------
+# Layout of the constants vector `c` of the kernel.
+_PS, _PT, _BETA, _A1, _A2, _S, _V01, _V02, _CI, _CE, _KV, _KL, _PCR2, _PMIN, _PMAX = range(15)
+_FSC, _VS, _VE, _DT, _A11, _A12, _A21, _A22, _B1, _B2 = range(15, 25)
+_NCONST = 25
+
+
+@njit(cache=True, nogil=True)
+def _sq(d, pcr2):
+    return d / math.sqrt(math.sqrt(d * d + pcr2))
+
+
+@njit(cache=True, nogil=True)
+def _sq_slope(d, pcr2):
+    s = d * d + pcr2
+    return (0.5 * d * d + pcr2) / (s * math.sqrt(math.sqrt(s)))
+
+
+@njit(cache=True, nogil=True)
+def _advance_kernel(state, x, v, u_cmd, force_out, c):
+    """In-place production step of all legs; writes A1 p1 - A2 p2 - Stribeck excess(v) to force_out."""
+    ps, pt, beta, a1, a2, stroke = c[_PS], c[_PT], c[_BETA], c[_A1], c[_A2], c[_S]
+    ci, ce, kv, kl, pcr2 = c[_CI], c[_CE], c[_KV], c[_KL], c[_PCR2]
+    pmin, pmax, h = c[_PMIN], c[_PMAX], c[_DT]
+    for i in range(state.shape[0]):
+        uc = u_cmd[i]
+        xs0 = state[i, 2]
+        xr0 = state[i, 3]
+        xs = c[_A11] * xs0 + c[_A12] * xr0 + c[_B1] * uc
+        xr = c[_A21] * xs0 + c[_A22] * xr0 + c[_B2] * uc
+        if xs > 1.0:
+            xs = 1.0
+            xr = 0.0
+        elif xs < -1.0:
+            xs = -1.0
+            xr = 0.0
+        up = xs if xs > 0.0 else 0.0
+        um = -xs if xs < 0.0 else 0.0
+        xi = x[i]
+        if xi < 0.0:
+            xi = 0.0
+        elif xi > stroke:
+            xi = stroke
+        vi = v[i]
+        vol1 = c[_V01] + a1 * xi
+        vol2 = c[_V02] + a2 * (stroke - xi)
+        p1 = state[i, 0]
+        p2 = state[i, 1]
+        d1s = ps - p1
+        d1t = p1 - pt
+        d2s = ps - p2
+        d2t = p2 - pt
+        q1 = kv * (up * _sq(d1s, pcr2) - um * _sq(d1t, pcr2)) + kl * (d1s - d1t)
+        q2 = kv * (um * _sq(d2s, pcr2) - up * _sq(d2t, pcr2)) + kl * (d2s - d2t)
+        qi = ci * (p1 - p2)
+        g1 = beta / vol1
+        g2 = beta / vol2
+        f1 = g1 * (q1 - a1 * vi - qi - ce * p1)
+        f2 = g2 * (q2 + a2 * vi + qi - ce * p2)
+        dq1 = -kv * (up * _sq_slope(d1s, pcr2) + um * _sq_slope(d1t, pcr2)) - 2.0 * kl
+        dq2 = -kv * (um * _sq_slope(d2s, pcr2) + up * _sq_slope(d2t, pcr2)) - 2.0 * kl
+        m11 = 1.0 - h * g1 * (dq1 - ci - ce)
+        m12 = -h * g1 * ci
+        m21 = -h * g2 * ci
+        m22 = 1.0 - h * g2 * (dq2 - ci - ce)
+        det = m11 * m22 - m12 * m21
+        r1 = h * f1
+        r2 = h * f2
+        p1 = p1 + (m22 * r1 - m12 * r2) / det
+        p2 = p2 + (m11 * r2 - m21 * r1) / det
+        # clip the states, not just the output (anti-windup, hydraulics.md 1.5)
+        if p1 < pmin:
+            p1 = pmin
+        elif p1 > pmax:
+            p1 = pmax
+        if p2 < pmin:
+            p2 = pmin
+        elif p2 > pmax:
+            p2 = pmax
+        state[i, 0] = p1
+        state[i, 1] = p2
+        state[i, 2] = xs
+        state[i, 3] = xr
+        w = vi / c[_VS]
+        force_out[i] = a1 * p1 - a2 * p2 - c[_FSC] * math.exp(-w * w) * math.tanh(vi / c[_VE])
+
+
+class HydraulicLegs:
+    """State of `n_legs` identical hydraulic legs and their production integrator.
+
+    state (n, 4): columns [p1 [Pa], p2 [Pa], spool [-], spool rate [1/s]].
+    Per physics step of fixed dt (set by `prepare(dt)` or the constructor):
+        legs.advance_into(x, v, u_cmd, force_out)   # one compiled call, no allocation
+    x [m] piston positions, v [m/s] the already-updated velocities v_{n+1} (staggered
+    co-simulation), u_cmd [-] valve commands held over the step; force_out [N] receives the force
+    to apply during the next step: A1 p1 - A2 p2 - stribeck_excess(v).
+    All arrays must be float64, C-contiguous, shape (n,).
+    """
+
+    def __init__(self, params: HydraulicParams, n_legs: int = 6, dt: float | None = None):
+        if not isinstance(params, HydraulicParams):
+            raise ConfigError(f"params must be a HydraulicParams, got {type(params).__name__}")
+        if isinstance(n_legs, bool) or not isinstance(n_legs, (int, np.integer)) or n_legs < 1:
+            raise ConfigError(f"n_legs = {n_legs!r} is out of range; valid: integer >= 1")
+        self.params = params
+        self.n_legs = int(n_legs)
+        self.state = np.zeros((self.n_legs, 4))
+        p0 = 0.5 * (params.supply_pressure_pa + params.tank_pressure_pa)
+        self.state[:, 0] = p0
+        self.state[:, 1] = p0
+        self._force = np.zeros(self.n_legs)
+        c = np.zeros(_NCONST)
+        c[_PT], c[_BETA] = params.tank_pressure_pa, params.bulk_modulus_pa
+        c[_A1], c[_A2], c[_S] = params.cap_area_m2, params.rod_area_m2, params.stroke_m
+        c[_V01], c[_V02] = params.dead_volume_cap_m3, params.dead_volume_rod_m3
+        c[_CI], c[_CE] = params.internal_leakage_m3_per_s_pa, params.external_leakage_m3_per_s_pa
+        c[_KV], c[_KL] = params.valve_coefficient, params.valve_null_leakage_m3_per_s_pa
+        c[_PCR2] = params.transition_pressure_pa**2
+        c[_PMIN] = params.min_pressure_pa
+        c[_FSC] = params.static_friction_n - params.coulomb_friction_n
+        c[_VS] = params.stribeck_velocity_m_per_s
+        c[_VE] = params.friction_regularization_velocity_m_per_s
+        self._c = c
+        self.dt: float | None = None
+        self.set_supply_pressure(params.supply_pressure_pa)
+        if dt is not None:
+            self.prepare(dt)
+
+    # ---- configuration ------------------------------------------------------------------------
+    def prepare(self, dt: float) -> None:
+        """Fix the physics step dt [s]: computes the exact spool matrices once."""
+        if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not (math.isfinite(dt) and dt > 0):
+            raise ConfigError(f"dt = {dt!r} is out of range; valid: finite > 0 [s]")
+        ad, bd = spool_zoh_matrices(self.params.spool_omega_rad_s, self.params.spool_damping_ratio, dt)
+        c = self._c
+        c[_DT] = dt
+        c[_A11], c[_A12], c[_A21], c[_A22] = ad[0, 0], ad[0, 1], ad[1, 0], ad[1, 1]
+        c[_B1], c[_B2] = bd
+        self.dt = float(dt)
+
+    def set_supply_pressure(self, supply_pressure_pa: float) -> None:
+        """Change ps [Pa] (may happen during a run); a None relief follows at 1.1 ps."""
+        ps = float(supply_pressure_pa)
+        p = self.params
+        if not (math.isfinite(ps) and ps > p.tank_pressure_pa):
+            raise ConfigError(
+                f"supply_pressure_pa = {supply_pressure_pa!r} is out of range; valid: > tank {p.tank_pressure_pa}")
+        pmax = p.pressure_ceiling_pa(ps)
+        if pmax < ps:
+            raise ConfigError(
+                f"supply_pressure_pa = {ps!r} is out of range; valid: <= max_pressure_pa {pmax}")
+        self._c[_PS] = ps
+        self._c[_PMAX] = pmax
+
+    @property
+    def supply_pressure_pa(self) -> float:
+        return float(self._c[_PS])
+
+    @property
+    def pressure_ceiling_pa(self) -> float:
+        return float(self._c[_PMAX])
+
+    # ---- stepping -----------------------------------------------------------------------------
+    def advance_into(self, x, v, u_cmd, force_out) -> None:
+        """Advance [t_n, t_n + dt] in place (dt from prepare); write the next applied force [N]."""
+        _advance_kernel(self.state, x, v, u_cmd, force_out, self._c)
+
+    def advance(self, x, v, u_cmd, dt: float) -> np.ndarray:
+        """Convenience form of advance_into (validates, allocates); returns the applied force (n,) [N]."""
+        if self.dt != dt:
+            self.prepare(dt)
+        n = self.n_legs
+        arrs = []
+        for name, a in (("x", x), ("v", v), ("u_cmd", u_cmd)):
+            a = np.ascontiguousarray(np.broadcast_to(np.asarray(a, dtype=float), (n,)))
+            if not np.all(np.isfinite(a)):
+                raise ConfigError(f"HydraulicLegs.advance: {name} contains non-finite values")
+            arrs.append(a)
+        out = np.empty(n)
+        _advance_kernel(self.state, arrs[0], arrs[1], arrs[2], out, self._c)
+        return out
+
+    # ---- outputs ------------------------------------------------------------------------------
+    def chamber_force(self) -> np.ndarray:
+        """A1 p1 - A2 p2 (n,) [N]."""
+        return self._c[_A1] * self.state[:, 0] - self._c[_A2] * self.state[:, 1]
+
+    def friction_force(self, v) -> np.ndarray:
+        """Full seal friction at velocity v (n,) [N]."""
+        return friction_force(v, self.params)
+
+    def stribeck_excess(self, v) -> np.ndarray:
+        """Friction minus viscous minus regularised Coulomb (n,) [N]."""
+        return stribeck_excess(v, self.params)
+
+    def valve_params(self) -> HydraulicParams:
+        """Parameters with the current supply pressure (for the numpy functions)."""
+        if self.supply_pressure_pa == self.params.supply_pressure_pa:
+            return self.params
+        return self.params.replace(supply_pressure_pa=self.supply_pressure_pa)
+
+    # ---- initial state ------------------------------------------------------------------------
+    def set_hold(self, x, force) -> np.ndarray:
+        """Hold point: pressures and spool bias u0 (n,) with v = 0 an equilibrium incl. leakage
+        and A1 p1 - A2 p2 = force [N]; sets the state (spool = u0, rate 0) and returns u0."""
+        n = self.n_legs
+        xs = np.broadcast_to(np.asarray(x, dtype=float), (n,))
+        fs = np.broadcast_to(np.asarray(force, dtype=float), (n,))
+        prm = self.valve_params()
+        u0 = np.zeros(n)
+        for i in range(n):
+            p1, p2, u0[i] = hold_point(float(xs[i]), float(fs[i]), prm)
+            self.state[i] = (p1, p2, u0[i], 0.0)
+        return u0
+
+
+def hold_point(x: float, force: float, params: HydraulicParams):
+    """(p1, p2, u0) [Pa, Pa, -]: v = 0 steady state with A1 p1 - A2 p2 = force [N] at position x [m].
+
+    Outer brentq on the spool bias u0 (the force is monotonic in u0), inner Newton for the
+    pressures. Without any leakage (Kl = Ci = Ce = 0) the null pressures are undetermined: u0 = 0
+    and p1 + p2 = ps + pT is chosen (MTS actuator.c uses the same level for zero force).
+    """
+    p = params
+    a1, a2 = p.cap_area_m2, p.rod_area_m2
+    ps, pt = p.supply_pressure_pa, p.tank_pressure_pa
+    if p.valve_null_leakage_m3_per_s_pa == 0 and p.internal_leakage_m3_per_s_pa == 0 \
+            and p.external_leakage_m3_per_s_pa == 0:
+        p1 = (force + a2 * (ps + pt)) / (a1 + a2)
+        p2 = ps + pt - p1
+        if not (pt <= p1 <= ps and pt <= p2 <= ps):
+            raise ConfigError(f"force = {force!r} N cannot be held; valid: [{a1*pt - a2*ps}, {a1*ps - a2*pt}]")
+        return p1, p2, 0.0
+    cache = {}
+
+    def resid(u):
+        p1, p2 = steady_pressures(x, 0.0, u, p, p_init=cache.get("p"))
+        cache["p"] = (p1, p2)
+        return a1 * p1 - a2 * p2 - force
+
+    lo, hi = resid(-1.0), resid(1.0)
+    if not (lo <= 0.0 <= hi):
+        raise ConfigError(
+            f"force = {force!r} N cannot be held at x = {x} m; valid: [{lo + force:.6g}, {hi + force:.6g}] N")
+    cache.pop("p", None)
+    u0 = brentq(resid, -1.0, 1.0, xtol=1e-16, rtol=4 * np.finfo(float).eps, maxiter=200)
+    p1, p2 = steady_pressures(x, 0.0, u0, p)
+    return p1, p2, float(u0)
