@@ -1,0 +1,101 @@
+"""Cost of the co-simulation loop against a bare mj_step loop on the same model and timestep.
+
+    python benchmarks/bench_loop.py [--seconds 2] [--repeat 3]
+
+Prints microseconds per physics step for: a bare `mj_step` loop; the hydraulics kernel alone; each
+controller's update alone; and the full loop (`stewart.simulate`) per controller, with the ratio to
+the bare step. Not a test: timings on a shared machine vary, so take the median of --repeat runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import mujoco
+import numpy as np
+
+from stewart.hydraulic_params import HydraulicParams
+from stewart.hydraulics import HydraulicLegs
+from stewart.leg_control import make_leg_controllers
+from stewart.platform_model import load_platform
+from stewart.simulation import equilibrium_leg_forces, simulate
+from stewart.trajectory import SumOfSines
+
+
+def _median_time(fn, repeat: int) -> float:
+    times = []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=2.0, help="simulated time per run [s]")
+    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--controllers", default="pff,pid,smc,afsmc")
+    args = parser.parse_args(argv)
+
+    platform = load_platform()
+    model = platform.model
+    dt = model.opt.timestep
+    n_steps = int(round(args.seconds / dt))
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, 0)
+    static = equilibrium_leg_forces(platform, data)
+
+    def bare():
+        d = mujoco.MjData(model)
+        mujoco.mj_resetDataKeyframe(model, d, 0)
+        d.ctrl[:] = static
+        for _ in range(n_steps):
+            mujoco.mj_step(model, d)
+
+    bare_us = _median_time(bare, args.repeat) / n_steps * 1e6
+    print(f"model: nq={model.nq} nv={model.nv} neq={model.neq}, timestep {dt * 1e3:g} ms, "
+          f"{n_steps} steps per run, median of {args.repeat}")
+    print(f"{'bare mj_step loop':<34}{bare_us:8.2f} us/step   1.00x")
+
+    legs = HydraulicLegs(HydraulicParams(), n_legs=6)
+    x = data.qpos[np.asarray(platform.slide_qpos_adr)].copy()
+    v = np.zeros(6)
+    legs.set_hold(x, static)
+    legs.prepare(dt)
+    u = np.full(6, 0.01)
+    force = np.zeros(6)
+
+    def hydraulics_only():
+        for _ in range(n_steps):
+            legs.advance_into(x, v, u, force)
+
+    hyd_us = _median_time(hydraulics_only, args.repeat) / n_steps * 1e6
+    print(f"{'hydraulics kernel (6 legs)':<34}{hyd_us:8.2f} us/step   {hyd_us / bare_us:.2f}x")
+
+    trajectory = SumOfSines.heave(amplitude_m=0.1, frequency_hz=0.5,
+                                  home_position=platform.home_position,
+                                  home_quaternion=platform.home_quaternion)
+    for name in args.controllers.split(","):
+        ctrl = make_leg_controllers(name, dt, HydraulicParams(), static)
+        xr = x + platform.retracted_length_m
+        zeros = np.zeros(6)
+
+        def controller_only():
+            for k in range(n_steps):
+                ctrl.update(k * dt, xr, zeros, zeros, xr, zeros)
+
+        ctrl_us = _median_time(controller_only, args.repeat) / n_steps * 1e6
+
+        def full():
+            simulate(platform, trajectory, ctrl, duration_s=args.seconds)
+
+        full_us = _median_time(full, args.repeat) / n_steps * 1e6
+        print(f"{name + ' update alone':<34}{ctrl_us:8.2f} us/step   {ctrl_us / bare_us:.2f}x")
+        print(f"{'full loop, ' + name:<34}{full_us:8.2f} us/step   {full_us / bare_us:.2f}x")
+
+
+if __name__ == "__main__":
+    main()

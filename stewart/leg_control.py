@@ -1,0 +1,66 @@
+"""Building the six leg controllers from the controller's NOMINAL hydraulic model.
+
+A valve-controlled leg is close to a velocity source, v ~ K_v u (platform-findings.md), so every
+model-based controller gets `NominalPlant.leg_velocity_source(K_v, lag_rate)` with K_v from the
+closed-form steady state of a symmetric valve on an asymmetric cylinder (hydraulics.md 1.7) at the
+static leg load. The true plant's parameters never reach the controller.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from controllers import NominalPlant, make_controller
+from stewart.errors import ConfigError
+from stewart.hydraulic_params import HydraulicParams
+
+# [1/s] lag rate of the nominal velocity-source model: 100-150 1/s worked in the feasibility study
+# (platform-findings.md); it sets how hard the model-based terms push towards the commanded velocity.
+DEFAULT_LAG_RATE = 120.0
+
+
+def steady_velocity_gains(params: HydraulicParams, load_force_n: float) -> tuple[float, float]:
+    """Steady extension and retraction speed per unit command [m/s] at a leg load [N] (push > 0).
+
+    hydraulics.md 1.7 (no leakage):  v_ext = Kv/A1 sqrt((ps - a pT - pL)/(1 + a^3)),
+    v_ret = Kv/A1 sqrt((a ps - pT + pL)/(1 + a^3)), pL = F/A1, a = A2/A1.
+    """
+    a = params.area_ratio
+    a1 = params.cap_area_m2
+    kv = params.valve_coefficient
+    ps, pt = params.supply_pressure_pa, params.tank_pressure_pa
+    pl = load_force_n / a1
+    ext = (ps - a * pt - pl) / (1 + a**3)
+    ret = (a * ps - pt + pl) / (1 + a**3)
+    if ext <= 0 or ret <= 0:
+        raise ConfigError(
+            f"leg load {load_force_n:.0f} N exceeds what supply pressure {ps:.3g} Pa can hold; "
+            "raise supply_pressure_pa or lower the payload"
+        )
+    return kv / a1 * math.sqrt(ext), kv / a1 * math.sqrt(ret)
+
+
+def nominal_leg_plant(
+    params: HydraulicParams, load_force_n: float, lag_rate: float = DEFAULT_LAG_RATE
+) -> NominalPlant:
+    """The controllers' nominal model of one leg: a lagged velocity source with the mean of the
+    extension and retraction gains (the adaptive terms learn the asymmetry)."""
+    v_ext, v_ret = steady_velocity_gains(params, load_force_n)
+    return NominalPlant.leg_velocity_source(0.5 * (v_ext + v_ret), lag_rate)
+
+
+def make_leg_controllers(
+    name: str,
+    control_dt_s: float,
+    nominal: HydraulicParams,
+    static_force_n,
+    *,
+    lag_rate: float = DEFAULT_LAG_RATE,
+    **params,
+):
+    """Six controller channels named `name` (see controllers.registry) on the nominal leg model."""
+    load = float(np.mean(np.asarray(static_force_n, dtype=float)))
+    plant = nominal_leg_plant(nominal, load, lag_rate)
+    return make_controller(name, 6, control_dt_s, plant=plant, **params)

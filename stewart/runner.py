@@ -1,0 +1,178 @@
+"""From a validated scenario to finished runs and a report folder.
+
+    prepared = prepare(scenario)            # every check that needs the model, before simulating
+    outcome = run_prepared(prepared, ["afsmc"])
+    write_outcome(outcome, out_dir)
+
+Dynamic validation (reachability, controller parameters, model overrides) happens in `prepare`, so
+a bad scenario fails before any simulation, with the file and key in the message.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from controllers import ParameterError
+from stewart.errors import ConfigError, ReachabilityError, ScenarioError, SimulationError
+from stewart.leg_control import make_leg_controllers
+from stewart.platform_model import load_platform
+from stewart.report import RunRecord, write_report
+from stewart.result import SimulationResult
+from stewart.scenario import Scenario
+from stewart.simulation import equilibrium_leg_forces, leg_references, simulate
+from stewart.trajectory import from_dict as trajectory_from_dict
+
+
+@dataclass
+class Prepared:
+    scenario: Scenario
+    platform: object | None = None
+    trajectory: object | None = None
+    static_force: np.ndarray | None = None
+    model_info: dict = field(default_factory=dict)
+
+
+@dataclass
+class Outcome:
+    prepared: Prepared
+    runs: list = field(default_factory=list)  # RunRecord
+    failed: bool = False
+    error: str | None = None
+
+
+def _platform_kwargs(scenario: Scenario) -> dict:
+    kwargs = dict(scenario.platform)
+    if scenario.physics_dt_s is not None:
+        kwargs["timestep_s"] = scenario.physics_dt_s
+    h = scenario.hydraulics
+    # Friction lives in the slide joints (viscous: damping, Coulomb: frictionloss), from the TRUE plant.
+    kwargs["slide_damping_n_s_per_m"] = h.viscous_friction_n_s_per_m
+    kwargs["slide_frictionloss_n"] = h.coulomb_friction_n
+    return kwargs
+
+
+def prepare(scenario: Scenario) -> Prepared:
+    """Load the model with the scenario's overrides, build the trajectory and check it is reachable,
+    and check the controller parameters; raises ScenarioError naming the key."""
+    if scenario.kind == "single_channel":
+        return Prepared(scenario=scenario)
+    kwargs = _platform_kwargs(scenario)
+    try:
+        platform = load_platform(**kwargs)
+    except ConfigError as exc:
+        raise ScenarioError(str(exc), path=scenario.path, key="platform") from None
+    try:
+        trajectory = trajectory_from_dict(
+            dict(scenario.trajectory),
+            home_position=platform.home_position,
+            home_quaternion=platform.home_quaternion,
+        )
+    except ConfigError as exc:
+        raise ScenarioError(str(exc), path=scenario.path, key="trajectory") from None
+    from stewart.kinematics import PlatformKinematics
+
+    kin = PlatformKinematics.from_platform(platform)
+    control_dt = scenario.control_dt_s or float(platform.model.opt.timestep)
+    n = int(np.floor(scenario.duration_s / control_dt + 1e-9)) + 1
+    t = np.arange(n) * control_dt
+    try:
+        leg_references(kin, trajectory, t, platform)
+    except ReachabilityError as exc:
+        raise ScenarioError(f"{exc}; reduce the motion or move its centre", path=scenario.path, key="trajectory") from None
+    data = mujoco.MjData(platform.model)
+    samples = trajectory.sample(np.zeros(1))
+    platform.assemble(data, samples.position[0], samples.quaternion[0])
+    static = equilibrium_leg_forces(platform, data)
+    prepared = Prepared(
+        scenario=scenario,
+        platform=platform,
+        trajectory=trajectory,
+        static_force=static,
+        model_info={k: (list(v) if isinstance(v, (tuple, np.ndarray)) else v) for k, v in kwargs.items()},
+    )
+    for name in (scenario.controller.name,):
+        make_controller_for(prepared, name, scenario.controller.params)
+    return prepared
+
+
+def make_controller_for(prepared: Prepared, name: str, params=None):
+    """The six leg channels for this scenario, on the scenario's NOMINAL hydraulics."""
+    scenario = prepared.scenario
+    control_dt = scenario.control_dt_s or float(prepared.platform.model.opt.timestep)
+    try:
+        return make_leg_controllers(
+            name, control_dt, scenario.nominal_hydraulics, prepared.static_force, **dict(params or {})
+        )
+    except (ParameterError, ConfigError, TypeError) as exc:
+        raise ScenarioError(str(exc), path=scenario.path, key="controller") from None
+
+
+def run_prepared(prepared: Prepared, controllers: list[str], *, progress=None) -> Outcome:
+    """Simulate the scenario under each controller; a failed simulation keeps its partial data."""
+    scenario = prepared.scenario
+    outcome = Outcome(prepared=prepared)
+    if scenario.kind == "single_channel":
+        return _run_single_channel(prepared, controllers, progress)
+    for name in controllers:
+        params = scenario.controller.params if name == scenario.controller.name else {}
+        ctrl = make_controller_for(prepared, name, params)
+        try:
+            result = simulate(
+                prepared.platform,
+                prepared.trajectory,
+                ctrl,
+                duration_s=scenario.duration_s,
+                hydraulics=scenario.hydraulics,
+                control_dt_s=scenario.control_dt_s,
+                disturbances=scenario.disturbances,
+                seed=scenario.seed,
+                progress=progress,
+            )
+        except SimulationError as exc:
+            result = exc.partial
+            outcome.failed = True
+            outcome.error = outcome.error or f"{name}: {exc}"
+            if result is None:
+                raise
+        outcome.runs.append(RunRecord(name=name, controller=name, case=None, result=result, params=dict(params)))
+    return outcome
+
+
+def _run_single_channel(prepared: Prepared, controllers: list[str], progress) -> Outcome:
+    from stewart.single_channel import run_single_channel_scenario
+
+    scenario = prepared.scenario
+    outcome = Outcome(prepared=prepared)
+    for name, case, params, result in run_single_channel_scenario(scenario, controllers):
+        if result.status == "failed" and name == controllers[0] and outcome.error is None:
+            outcome.error = f"{name}/{case}: {result.error}"
+        outcome.runs.append(
+            RunRecord(name=f"{name}/{case}", controller=name, case=case, result=result, params=params)
+        )
+    # The primary (first) run decides the status; other failures are reported per run.
+    outcome.failed = outcome.runs[0].result.status == "failed"
+    return outcome
+
+
+def write_outcome(outcome: Outcome, out_dir: Path, *, overwrite: bool = False) -> Path:
+    scenario = outcome.prepared.scenario
+    exp = scenario.expectations
+    return write_report(
+        out_dir,
+        scenario_name=scenario.name,
+        description=scenario.description,
+        runs=outcome.runs,
+        seed=scenario.seed,
+        expectations=dict(exp.limits),
+        t_start_s=exp.metrics_start_s,
+        band_m=exp.band_m,
+        overwrite=overwrite,
+        scenario_text=scenario.text,
+        model_info=outcome.prepared.model_info or None,
+    )
