@@ -15,7 +15,8 @@ Conventions (the same for every type)
   (yaw first about z, then pitch about the new y, then roll about the newest x), which is the same
   matrix as extrinsic x-y-z about the fixed home axes, and the same as
   ``pinocchio.rpy.rpyToMatrix(roll, pitch, yaw)``. Angular velocity and acceleration come from the
-  exact Euler-rate map ``omega_off = E(pitch, yaw) @ [roll', pitch', yaw']`` and its time derivative;
+  exact Euler-rate map ``omega_off = E(pitch, yaw) @ [roll', pitch', yaw']`` and its time
+  derivative;
   the map has no singularity in this direction (only its inverse has, at pitch = +-pi/2).
 * Velocities and accelerations are "LOCAL_WORLD_ALIGNED" quantities, all in world axes:
   ``linear_velocity = dp/dt`` of the frame origin, ``angular_velocity = omega`` with
@@ -195,7 +196,8 @@ def _rpy_quaternion(roll: np.ndarray, pitch: np.ndarray, yaw: np.ndarray) -> np.
 def _rpy_rates(ang: np.ndarray, rate: np.ndarray, acc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Angular velocity and acceleration of Rz(yaw) Ry(pitch) Rx(roll) in its parent frame.
 
-    omega = yaw' e_z + pitch' Rz e_y + roll' Rz Ry e_x = E(pitch, yaw) rates; alpha = E acc + E' rates.
+    omega = yaw' e_z + pitch' Rz e_y + roll' Rz Ry e_x = E(pitch, yaw) rates;
+    alpha = E acc + E' rates.
     """
     th, ps = ang[:, 1], ang[:, 2]
     rd, pd, yd = rate[:, 0], rate[:, 1], rate[:, 2]
@@ -241,9 +243,9 @@ def _smoothstep(t: np.ndarray, t0: float, duration: float) -> tuple[np.ndarray, 
 class PoseSamples:
     """N samples of a pose trajectory (all arrays read-only).
 
-    t [s] (N,); position [m] (N, 3) of the frame origin in the world; quaternion (N, 4) (w, x, y, z),
-    unit, sign-continuous; linear_velocity [m/s] (N, 3) = dp/dt; angular_velocity [rad/s] (N, 3) in
-    world axes; linear_acceleration [m/s^2] (N, 3) = d2p/dt2 (classical); angular_acceleration
+    t [s] (N,); position [m] (N, 3) of the frame origin in the world; quaternion (N, 4) (w, x, y,
+    z), unit, sign-continuous; linear_velocity [m/s] (N, 3) = dp/dt; angular_velocity [rad/s] (N, 3)
+    in world axes; linear_acceleration [m/s^2] (N, 3) = d2p/dt2 (classical); angular_acceleration
     [rad/s^2] (N, 3) = d omega/dt. All world axes (Pinocchio LOCAL_WORLD_ALIGNED); the linear
     acceleration is the classical one, not the linear part of the spatial acceleration.
     """
@@ -267,7 +269,8 @@ class PoseSamples:
             ("linear_acceleration", 3),
             ("angular_acceleration", 3),
         ):
-            a = np.array(getattr(self, name), dtype=float)  # own copy, then frozen
+            # A read-only view: no copy of the (internally fresh) arrays, caller's array untouched.
+            a = np.asarray(getattr(self, name), dtype=float).view()
             want = (n,) if cols is None else (n, cols)
             if a.shape != want:
                 raise ConfigError(f"PoseSamples.{name} has shape {a.shape}; expected {want}")
@@ -440,7 +443,8 @@ class SumOfSines(_AxisTrajectory):
                 where = f"{name}.components[{key!r}][{k}]"
                 if isinstance(c, Mapping):
                     c = _component_from_mapping(where, c)
-                if isinstance(c, (str, bytes)) or not isinstance(c, Sequence) or len(c) not in (2, 3):
+                if (isinstance(c, (str, bytes)) or not isinstance(c, Sequence)
+                        or len(c) not in (2, 3)):
                     raise ConfigError(
                         f"{where} = {c!r}; give (amplitude, frequency_hz[, phase_rad])"
                     )
@@ -516,7 +520,9 @@ class Chirp(_AxisTrajectory):
         n = "Chirp"
         amp = _axis_values(f"{n}.amplitude", self.amplitude)
         if not amp:
-            raise ConfigError(f"{n}.amplitude is empty; give {{axis: amplitude}}, e.g. {{'z': 0.01}}")
+            raise ConfigError(
+                f"{n}.amplitude is empty; give {{axis: amplitude}}, e.g. {{'z': 0.01}}"
+            )
         object.__setattr__(self, "amplitude", amp)
         object.__setattr__(self, "offset", _axis_values(f"{n}.offset", self.offset))
         if self.sweep not in ("linear", "logarithmic"):
@@ -529,7 +535,8 @@ class Chirp(_AxisTrajectory):
         fo = _float(f"{n}.fade_out_s [s]", self.fade_out_s, minimum=0.0)
         if fi + fo > T:
             raise ConfigError(
-                f"{n}.fade_in_s + fade_out_s = {fi + fo!r} exceeds duration_s = {T!r}; shorten the fades"
+                f"{n}.fade_in_s + fade_out_s = {fi + fo!r} exceeds duration_s = {T!r}; "
+                "shorten the fades"
             )
         for k, v in (("f0_hz", f0), ("f1_hz", f1), ("duration_s", T), ("fade_in_s", fi),
                      ("fade_out_s", fo)):
@@ -584,12 +591,13 @@ class Chirp(_AxisTrajectory):
 
 @dataclass(frozen=True, kw_only=True)
 class SmoothSteps(_AxisTrajectory):
-    """Steps between per-axis targets with minimum-jerk blends (C2: velocity, acceleration continuous).
+    """Steps between per-axis targets with minimum-jerk blends (C2: velocity, acceleration
+    continuous).
 
-    steps: [(time_s [s], {axis: target [m or rad]}), ...] with increasing times; at time_s the offset
-    starts to blend from its previous value to the target and reaches it at time_s + blend_s. Axes a
-    step does not name keep their value. initial: {axis: offset} before the first step (default 0).
-    Blends may not overlap: time_s[k+1] >= time_s[k] + blend_s.
+    steps: [(time_s [s], {axis: target [m or rad]}), ...] with increasing times; at time_s the
+    offset starts to blend from its previous value to the target and reaches it at time_s + blend_s.
+    Axes a step does not name keep their value. initial: {axis: offset} before the first step
+    (default 0). Blends may not overlap: time_s[k+1] >= time_s[k] + blend_s.
     """
 
     steps: Sequence[tuple[float, Mapping[str, float]]] = ()
@@ -662,8 +670,8 @@ class Waypoints(_Trajectory):
 
     times_s (K,) [s] strictly increasing; positions (K, 3) [m] offsets in the home frame; either
     quaternions (K, 4) (w, x, y, z) or rpy (K, 3) [rad] (R = Rz(yaw) Ry(pitch) Rx(roll)) offset
-    orientations. Between waypoints a and b (s = minimum-jerk blend of (t - t_a)/(t_b - t_a)):
-    p = p_a + s (p_b - p_a) (straight line) and R = R_a exp(s log(R_a^T R_b)) (the shortest rotation,
+    orientations. Between waypoints a and b (s = minimum-jerk blend of (t - t_a)/(t_b - t_a)): p =
+    p_a + s (p_b - p_a) (straight line) and R = R_a exp(s log(R_a^T R_b)) (the shortest rotation,
     angle <= pi). This is the geodesic of SO(3) x R^3, not the screw motion of SE(3) (whose origin
     would travel on a helix). The platform stops at every waypoint (zero velocity and acceleration),
     which is what makes the pose C2 in time; before times_s[0] and after times_s[-1] it holds the
@@ -687,7 +695,8 @@ class Waypoints(_Trajectory):
         if bad.size:
             k = int(bad[0]) + 1
             raise ConfigError(
-                f"{n}.times_s[{k}] = {times[k]!r} is not after times_s[{k - 1}] = {times[k - 1]!r}; "
+                f"{n}.times_s[{k}] = {times[k]!r} is not after "
+                f"times_s[{k - 1}] = {times[k - 1]!r}; "
                 "give strictly increasing times"
             )
         pos = _array2(f"{n}.positions [m]", self.positions, 3)
@@ -698,8 +707,12 @@ class Waypoints(_Trajectory):
         if self.quaternions is not None:
             quat = _array2(f"{n}.quaternions", self.quaternions, 4)
             if quat.shape[0] != K:
-                raise ConfigError(f"{n}.quaternions has {quat.shape[0]} rows for {K} times; give {K}")
-            quat = np.array([_unit_quaternion(f"{n}.quaternions[{k}]", q) for k, q in enumerate(quat)])
+                raise ConfigError(
+                    f"{n}.quaternions has {quat.shape[0]} rows for {K} times; give {K}"
+                )
+            quat = np.array(
+                [_unit_quaternion(f"{n}.quaternions[{k}]", q) for k, q in enumerate(quat)]
+            )
             object.__setattr__(self, "quaternions", tuple(tuple(map(float, q)) for q in quat))
         else:
             rpy = _array2(f"{n}.rpy [rad]", self.rpy, 3)
@@ -709,8 +722,8 @@ class Waypoints(_Trajectory):
             object.__setattr__(self, "rpy", tuple(tuple(map(float, r)) for r in rpy))
         object.__setattr__(self, "times_s", tuple(map(float, times)))
         object.__setattr__(self, "positions", tuple(tuple(map(float, p)) for p in pos))
-        # Make the waypoint quaternions sign-continuous so that q_a * exp(log(q_a^-1 q_b)) = q_b with
-        # the same sign: the sampled quaternion is then continuous across waypoints.
+        # Make the waypoint quaternions sign-continuous so that q_a * exp(log(q_a^-1 q_b)) = q_b
+        # with the same sign: the sampled quaternion is then continuous across waypoints.
         quat = quat.copy()
         for k in range(1, K):
             if np.dot(quat[k], quat[k - 1]) < 0.0:
@@ -788,10 +801,11 @@ class CsvPoses(_AxisTrajectory):
     """Per-axis offsets from a CSV file, interpolated by cubic splines with exact derivatives.
 
     path: CSV with a header row naming the columns t, x, y, z, roll, pitch, yaw (any order; t [s]
-    strictly increasing, offsets in SI [m, rad]). Each axis is a `scipy.interpolate.CubicSpline` with
-    boundary condition bc_type: "clamped" (default: zero velocity at both ends), "natural" (zero
-    acceleration at both ends) or "not-a-knot". Outside [t_first, t_last] the pose holds the end
-    values (velocity and acceleration zero). Angles are interpolated as Euler angles, not unwrapped.
+    strictly increasing, offsets in SI [m, rad]). Each axis is a `scipy.interpolate.CubicSpline`
+    with boundary condition bc_type: "clamped" (default: zero velocity at both ends), "natural"
+    (zero acceleration at both ends) or "not-a-knot". Outside [t_first, t_last] the pose holds the
+    end values (velocity and acceleration zero). Angles are interpolated as Euler angles, not
+    unwrapped.
     """
 
     path: str | os.PathLike = ""
@@ -881,11 +895,13 @@ def read_pose_csv(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
 
 
 def write_pose_csv(path: str | os.PathLike, t: Any, offsets: Any) -> None:
-    """Write t (M,) [s] and per-axis offsets (M, 6) [m, rad] as a pose CSV (full float precision)."""
+    """Write t (M,) [s] and per-axis offsets (M, 6) [m, rad] as a pose CSV (exact floats)."""
     t = np.asarray(t, dtype=float)
     y = np.asarray(offsets, dtype=float)
     if t.ndim != 1 or y.shape != (t.size, 6):
-        raise ConfigError(f"write_pose_csv: t {t.shape} and offsets {y.shape}; give (M,) and (M, 6)")
+        raise ConfigError(
+            f"write_pose_csv: t {t.shape} and offsets {y.shape}; give (M,) and (M, 6)"
+        )
     with Path(path).open("w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(CSV_COLUMNS)
@@ -923,11 +939,13 @@ def from_dict(
     """Build a trajectory from a scenario table (e.g. the [trajectory] table of a TOML file).
 
     table["type"] is one of hold, sines, chirp, steps, waypoints, csv, with the fields:
-      sines:     components = {axis = [[amplitude, frequency_hz, phase_rad], ...]}, offset, fade_in_s
+      sines:     components = {axis = [[amplitude, frequency_hz, phase_rad], ...]}, offset,
+                 fade_in_s
       chirp:     amplitude = {axis = A}, f0_hz, f1_hz, duration_s, sweep, phase_rad, fade_in_s,
                  fade_out_s, offset
       steps:     steps = [{time_s = 1.0, z = 0.05, ...}, ...], blend_s, initial = {axis = value}
-      waypoints: waypoints = [{time_s, position = [x, y, z], rpy = [r, p, y] | quaternion = [w, x, y, z]}]
+      waypoints: waypoints = [{time_s, position = [x, y, z],
+                              rpy = [r, p, y] | quaternion = [w, x, y, z]}, ...]
       csv:       path (relative paths resolved against base_dir), bc_type
     Unknown keys are refused with the list of valid ones.
     """
@@ -956,7 +974,9 @@ def from_dict(
     if kind == "steps":
         raw = kw.pop("steps", [])
         if isinstance(raw, (str, bytes, Mapping)) or not isinstance(raw, Sequence):
-            raise ConfigError(f"trajectory.steps = {raw!r}; give a list of tables {{time_s, axis = target}}")
+            raise ConfigError(
+                f"trajectory.steps = {raw!r}; give a list of tables {{time_s, axis = target}}"
+            )
         steps = []
         for k, st in enumerate(raw):
             if not isinstance(st, Mapping) or "time_s" not in st:

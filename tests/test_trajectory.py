@@ -1,4 +1,4 @@
-"""Pose trajectories: derivatives against finite differences, home/offset, steps, waypoints, chirp, CSV."""
+"""Pose trajectories: rates vs finite differences, home + offset, steps, waypoints, chirp, CSV."""
 
 from __future__ import annotations
 
@@ -35,7 +35,7 @@ def _rot(samples, i):
 
 
 def _fd(traj, t, h):
-    """Central differences at step h: linear v, a (from positions), omega (log3), a, alpha (of rates)."""
+    """Central differences at step h: v, a of positions, omega by log3, a and alpha of the rates."""
     sp, sm, s0 = traj.sample(t + h), traj.sample(t - h), traj.sample(t)
     v = (sp.position - sm.position) / (2 * h)
     a = (sp.position - 2 * s0.position + sm.position) / h**2
@@ -66,6 +66,7 @@ def check_derivatives(traj, t, h=2e-3):
             f"{(err - tol).max():.3g} at t={t[np.argmax(err - tol) // 3]}"
         )
     # Something must move, or the check above proves nothing.
+    assert np.abs(np.c_[s.linear_velocity, s.angular_velocity]).max() > 1e-3
     return s
 
 
@@ -75,7 +76,7 @@ def check_quaternions(s):
 
 
 def check_axis_pose(traj, t):
-    """Pose = M_home * (d, Rz Ry Rx) with the offsets the trajectory reports (pin.rpy is independent)."""
+    """Pose = M_home * (d, Rz Ry Rx) of the offsets the trajectory reports (via pin.rpy)."""
     s = traj.sample(t)
     q, _, _ = traj.offsets(t)
     for i in range(0, len(t), max(1, len(t) // 7)):
@@ -142,7 +143,8 @@ def test_sines_offsets_closed_form_and_start():
     # With a fade-in the platform starts exactly at home + offset, at rest.
     faded = _sines(1.5)
     s0 = faded.sample(0.0)
-    expected = pin.SE3(R_HOME, HOME_P) * pin.SE3(pin.rpy.rpyToMatrix(0, 0.1, 0), np.array([0, 0, 0.02]))
+    off = pin.SE3(pin.rpy.rpyToMatrix(0, 0.1, 0), np.array([0, 0, 0.02]))
+    expected = pin.SE3(R_HOME, HOME_P) * off
     assert faded.pose_at(0.0).isApprox(expected, 1e-12)
     assert np.allclose(s0.twist(0), 0.0) and np.allclose(s0.acceleration(0), 0.0)
     # after the fade the signal is the plain sum
@@ -180,7 +182,8 @@ def test_chirp_instantaneous_frequency_from_zero_crossings(sweep):
     expected = f0 + (f1 - f0) * mid / T if sweep == "linear" else f0 * (f1 / f0) ** (mid / T)
     assert np.allclose(f_measured, expected, rtol=2e-3)
     assert np.allclose(tr.frequency_hz(mid), expected, rtol=1e-12)
-    assert tr.frequency_hz(0.0)[0] == pytest.approx(f0) and tr.frequency_hz(T)[0] == pytest.approx(f1)
+    assert tr.frequency_hz(0.0)[0] == pytest.approx(f0)
+    assert tr.frequency_hz(T)[0] == pytest.approx(f1)
     assert tr.duration_hint == T
 
 
@@ -192,7 +195,11 @@ def test_chirp_instantaneous_frequency_from_zero_crossings(sweep):
 def _steps():
     return SmoothSteps(
         **HOME,
-        steps=[(1.0, {"z": 0.05, "roll": 0.1}), (2.5, {"yaw": -0.2, "x": 0.02}), (4.0, {"z": -0.03})],
+        steps=[
+            (1.0, {"z": 0.05, "roll": 0.1}),
+            (2.5, {"yaw": -0.2, "x": 0.02}),
+            (4.0, {"z": -0.03}),
+        ],
         blend_s=1.0,
         initial={"pitch": 0.05},
     )
@@ -409,7 +416,8 @@ def test_samples_are_read_only_and_pose_helpers():
         (lambda: Hold(home_quaternion=(1, 1, 0, 0)), r"home_quaternion .* norm"),
         (lambda: Hold(home_position=(0, 0)), r"home_position"),
         (lambda: SumOfSines(components={"q": [(1, 1, 0)]}), r"unknown axis 'q'.*x, y, z, roll"),
-        (lambda: SumOfSines(components={"z": [(1, -1, 0)]}), r"components\['z'\]\[0\].frequency_hz"),
+        (lambda: SumOfSines(components={"z": [(1, -1, 0)]}),
+         r"components\['z'\]\[0\].frequency_hz"),
         (lambda: SumOfSines(components={"z": [(math.nan, 1, 0)]}), r"amplitude .* not a finite"),
         (lambda: SumOfSines(fade_in_s=-1), r"fade_in_s"),
         (lambda: SumOfSines(components={"z": [(1, 1, 0)], "heave": [(1, 1, 0)]}), r"given twice"),
@@ -421,7 +429,8 @@ def test_samples_are_read_only_and_pose_helpers():
         (lambda: SmoothSteps(steps=[(1.0, {"zz": 1})]), r"steps\[0\].targets: unknown axis 'zz'"),
         (lambda: Waypoints(times_s=[0, 0], positions=[[0, 0, 0]] * 2, rpy=[[0, 0, 0]] * 2),
          r"times_s\[1\]"),
-        (lambda: Waypoints(times_s=[0, 1], positions=[[0, 0, 0]], rpy=[[0, 0, 0]] * 2), r"positions"),
+        (lambda: Waypoints(times_s=[0, 1], positions=[[0, 0, 0]], rpy=[[0, 0, 0]] * 2),
+         r"positions"),
         (lambda: Waypoints(times_s=[0], positions=[[0, 0, 0]]), r"exactly one of quaternions"),
         (lambda: Waypoints(times_s=[0], positions=[[0, 0, 0]], quaternions=[[2, 0, 0, 0]]),
          r"quaternions\[0\]"),
@@ -469,7 +478,8 @@ def test_from_dict_builds_every_type(tmp_path):
     "table, match",
     [
         ({"type": "spline"}, r"trajectory.type = 'spline'; use one of hold, sines, chirp, steps"),
-        ({"type": "sines", "fade": 1.0}, r"unknown key\(s\) 'fade'; valid keys are type, components"),
+        ({"type": "sines", "fade": 1.0},
+         r"unknown key\(s\) 'fade'; valid keys are type, components"),
         ({"type": "chirp", "amplitude": {"z": 1}, "f2_hz": 1},
          r"'f2_hz'.*f0_hz, f1_hz, duration_s"),
         ({"type": "steps", "steps": [{"z": 0.1}]}, r"steps\[0\].*time_s"),
@@ -487,3 +497,18 @@ def test_from_dict_refuses_bad_tables(table, match):
 
 def test_axes_constant():
     assert AXES == ("x", "y", "z", "roll", "pitch", "yaw")
+
+
+def test_large_angles_near_gimbal_lock():
+    """The Euler-rate map has no singularity in this direction: exact rates even at pitch ~ pi/2."""
+    tr = SumOfSines(
+        **HOME,
+        components={
+            "roll": [(1.2, 0.3, 0.0)],
+            "pitch": [(0.1, 0.4, 0.5)],
+            "yaw": [(2.5, 0.25, 0.0)],
+        },
+        offset={"pitch": 1.5},
+    )
+    check_derivatives(tr, T_FD)
+    check_quaternions(tr.sample(np.linspace(0, 6, 3001)))
