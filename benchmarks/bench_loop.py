@@ -75,9 +75,9 @@ def main(argv=None) -> None:
     hyd_us = _median_time(hydraulics_only, args.repeat) / n_steps * 1e6
     print(f"{'hydraulics kernel (6 legs)':<34}{hyd_us:8.2f} us/step   {hyd_us / bare_us:.2f}x")
 
-    trajectory = SumOfSines.heave(amplitude_m=0.1, frequency_hz=0.5,
-                                  home_position=platform.home_position,
-                                  home_quaternion=platform.home_quaternion)
+    trajectory = SumOfSines(components={"z": [(0.1, 0.5, 0.0)]},
+                            home_position=platform.home_position,
+                            home_quaternion=platform.home_quaternion)
     for name in args.controllers.split(","):
         ctrl = make_leg_controllers(name, dt, HydraulicParams(), static)
         xr = x + platform.retracted_length_m

@@ -72,6 +72,7 @@ def prepare(scenario: Scenario) -> Prepared:
             dict(scenario.trajectory),
             home_position=platform.home_position,
             home_quaternion=platform.home_quaternion,
+            base_dir=Path(scenario.path).parent,
         )
     except ConfigError as exc:
         raise ScenarioError(str(exc), path=scenario.path, key="trajectory") from None
