@@ -1,0 +1,522 @@
+"""The MuJoCo model of the platform: loading with overrides, indices, geometry and assembly.
+
+`load_platform` compiles ``models/scene.xml`` (or another MJCF that follows the same naming and
+leg conventions, see ``docs/model.md``), applies overrides through `mujoco.MjSpec` and returns a
+`Platform`: the `MjModel`, the geometry read from the model's sites, the indices the simulation
+needs, and helpers that read leg lengths, leg rates, the platform pose and the loop-closure
+residual from an `MjData`, and that assemble a closed configuration for a platform pose.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from stewart.errors import ConfigError
+
+__all__ = ["N_LEGS", "DEFAULT_MODEL_PATH", "Platform", "load_platform"]
+
+N_LEGS = 6
+DEFAULT_MODEL_PATH = Path(__file__).resolve().parents[1] / "models" / "scene.xml"
+
+# Tolerances of the structural checks on the leg chain [m] / [-]: the XML writes numbers with
+# 4-6 decimals, a convention break is a far larger mismatch.
+_GEOM_TOL = 1e-9
+# Stored home keyframe vs inverse kinematics [m or rad]: the script writes 15 significant digits.
+_KEY_TOL = 1e-9
+
+
+def _readonly(a) -> np.ndarray:
+    a = np.array(a, dtype=float)
+    a.setflags(write=False)
+    return a
+
+
+def _quat_to_mat(q: np.ndarray) -> np.ndarray:
+    """Rotation matrix of a unit quaternion (w, x, y, z)."""
+    m = np.empty(9)
+    mujoco.mju_quat2Mat(m, np.asarray(q, dtype=float))
+    return m.reshape(3, 3)
+
+
+@dataclass(frozen=True, eq=False)
+class Platform:
+    """A compiled platform model with its geometry and indices.
+
+    Geometry (read from the model's sites, never typed twice):
+      base_points  (6, 3) world positions of the base joint centres `legK_base` [m]
+      top_points   (6, 3) top joint centres `legK_top` in the platform frame [m]
+      retracted_length_m  leg length at slide qpos 0 [m]; stroke_m  slide range [m]
+    Home: `home_position` (3,) [m], `home_quaternion` (4,) wxyz, `home_qpos` (nq,) closed by
+    inverse kinematics, `home_leg_forces_n` (6,) static slide forces holding it [N].
+    Indices: `slide_qpos_adr`, `slide_dof_adr`, `actuator_ids`, `equality_ids` (6,) each, in leg
+    order 1..6; `platform_body_id`; `free_qpos_adr`, `free_dof_adr` of `platform_free`.
+
+    Conventions: leg length = distance between `legK_base` and `legK_top` [m] = retracted length
+    + slide qpos when the loop is closed; pose = platform body position + quaternion wxyz.
+    """
+
+    model: mujoco.MjModel
+    path: Path
+    base_points: np.ndarray
+    top_points: np.ndarray
+    retracted_length_m: float
+    stroke_m: float
+    home_position: np.ndarray
+    home_quaternion: np.ndarray
+    home_qpos: np.ndarray
+    home_leg_forces_n: np.ndarray
+    slide_qpos_adr: np.ndarray
+    slide_dof_adr: np.ndarray
+    hinge_qpos_adr: np.ndarray  # (6, 2): legK_u1, legK_u2
+    hinge_dof_adr: np.ndarray  # (6, 2)
+    actuator_ids: np.ndarray
+    equality_ids: np.ndarray
+    base_site_ids: np.ndarray
+    top_site_ids: np.ndarray
+    rod_end_site_ids: np.ndarray
+    platform_body_id: int
+    free_qpos_adr: int
+    free_dof_adr: int
+    # World rotation of each barrel frame at zero hinge angles (the base is static). (6, 3, 3)
+    _barrel_rot0: np.ndarray
+
+    # ----------------------------------------------------------------- properties
+    @property
+    def moving_mass_kg(self) -> float:
+        """Mass carried by the free joint: platform frame + payload [kg] (legs excluded)."""
+        return float(self.model.body_subtreemass[self.platform_body_id])
+
+    @property
+    def leg_mass_kg(self) -> float:
+        """Mass of one leg, barrel + rod [kg] (leg 1; all legs are equal in the shipped model)."""
+        m = self.model
+        return float(m.body_mass[m.body("leg1_barrel").id] + m.body_mass[m.body("leg1_rod").id])
+
+    @property
+    def home_pose(self) -> np.ndarray:
+        """Home pose (7,): position [m] and quaternion wxyz."""
+        return _readonly(np.concatenate([self.home_position, self.home_quaternion]))
+
+    @property
+    def extended_length_m(self) -> float:
+        """Leg length at full extension [m]."""
+        return self.retracted_length_m + self.stroke_m
+
+    # ----------------------------------------------------------------- readers
+    def platform_pose(self, data: mujoco.MjData) -> np.ndarray:
+        """Platform pose (7,) from qpos: position [m], quaternion wxyz (always current)."""
+        a = self.free_qpos_adr
+        return data.qpos[a : a + 7].copy()
+
+    def platform_twist(self, data: mujoco.MjData) -> np.ndarray:
+        """Platform twist (6,) [m/s, rad/s]: velocity of the frame origin and angular velocity,
+        both in the world frame (MuJoCo's free joint stores the angular part in the body frame)."""
+        a, d = self.free_qpos_adr, self.free_dof_adr
+        rot = _quat_to_mat(data.qpos[a + 3 : a + 7])
+        return np.concatenate([data.qvel[d : d + 3], rot @ data.qvel[d + 3 : d + 6]])
+
+    def top_points_world(self, data: mujoco.MjData) -> np.ndarray:
+        """World positions (6, 3) of the top joint centres from the free-joint qpos [m]."""
+        a = self.free_qpos_adr
+        rot = _quat_to_mat(data.qpos[a + 3 : a + 7])
+        return self.top_points @ rot.T + data.qpos[a : a + 3]
+
+    def leg_lengths(self, data: mujoco.MjData) -> np.ndarray:
+        """Leg lengths (6,) [m]: distance between the legK_base and legK_top sites.
+
+        Computed from qpos (not from `site_xpos`), so it is current right after `mj_step`.
+        """
+        return np.linalg.norm(self.top_points_world(data) - self.base_points, axis=1)
+
+    def piston_positions(self, data: mujoco.MjData) -> np.ndarray:
+        """Piston positions x = leg length - retracted length (6,) [m]."""
+        return self.leg_lengths(data) - self.retracted_length_m
+
+    def leg_velocities(self, data: mujoco.MjData) -> np.ndarray:
+        """Leg length rates (6,) [m/s] of the site distances, from qpos/qvel (always current)."""
+        a, d = self.free_qpos_adr, self.free_dof_adr
+        rot = _quat_to_mat(data.qpos[a + 3 : a + 7])
+        r = self.top_points @ rot.T  # (6, 3) top points relative to the frame origin, world axes
+        diff = r + data.qpos[a : a + 3] - self.base_points
+        e = diff / np.linalg.norm(diff, axis=1)[:, None]
+        v_top = data.qvel[d : d + 3] + np.cross(rot @ data.qvel[d + 3 : d + 6], r)
+        return np.einsum("ij,ij->i", e, v_top)
+
+    def closure_errors(self, data: mujoco.MjData) -> np.ndarray:
+        """Distance (6,) [m] between each rod end and its platform site (the connect residuals).
+
+        Reads `site_xpos`, i.e. the positions of the last `mj_kinematics`/`mj_forward`; after
+        `mj_step` these are the positions at the start of that step.
+        """
+        return np.linalg.norm(
+            data.site_xpos[self.rod_end_site_ids] - data.site_xpos[self.top_site_ids], axis=1
+        )
+
+    def closure_error(self, data: mujoco.MjData) -> float:
+        """Largest loop-closure residual [m] (see `closure_errors`)."""
+        return float(np.max(self.closure_errors(data)))
+
+    # ----------------------------------------------------------------- assembly
+    def assemble(self, data: mujoco.MjData, pose, twist=None) -> None:
+        """Set qpos (and qvel) so that the platform has `pose` and all six loops are closed.
+
+        pose: (7,) position [m] + quaternion wxyz (normalised here); twist: optional (6,)
+        [m/s, rad/s] velocity of the platform frame origin and angular velocity, world frame;
+        zero when omitted. Hinge angles and slides follow by closed-form inverse kinematics of
+        each leg, so the connects are satisfied to rounding (~1e-15 m). Calls `mj_forward`.
+        Raises ConfigError for a malformed pose; it does not check the stroke (see
+        `PlatformKinematics.check_reachable`).
+        """
+        pose = np.asarray(pose, dtype=float)
+        if pose.shape != (7,) or not np.all(np.isfinite(pose)):
+            raise ConfigError(f"pose must be 7 finite numbers (x, y, z, qw, qx, qy, qz), got {pose!r}")
+        qn = np.linalg.norm(pose[3:])
+        if qn < 1e-9:
+            raise ConfigError("pose quaternion is zero; give a unit quaternion (w, x, y, z)")
+        quat = pose[3:] / qn
+        if twist is None:
+            twist = np.zeros(6)
+        twist = np.asarray(twist, dtype=float)
+        if twist.shape != (6,) or not np.all(np.isfinite(twist)):
+            raise ConfigError(f"twist must be 6 finite numbers (v, omega), got {twist!r}")
+
+        rot = _quat_to_mat(quat)
+        r = self.top_points @ rot.T
+        diff = r + pose[:3] - self.base_points  # (6, 3) leg vectors, world
+        length = np.linalg.norm(diff, axis=1)
+        e = diff / length[:, None]
+        # Leg direction in each barrel's zero-hinge frame; the chain is Rx(q1) Ry(q2) e_z, so
+        # u = (sin q2, -sin q1 cos q2, cos q1 cos q2).
+        u = np.einsum("kji,kj->ki", self._barrel_rot0, e)
+        q2 = np.arcsin(np.clip(u[:, 0], -1.0, 1.0))
+        q1 = np.arctan2(-u[:, 1], u[:, 2])
+
+        v_top = twist[:3] + np.cross(twist[3:], r)
+        rate = np.einsum("ij,ij->i", e, v_top)
+        e_dot = (v_top - rate[:, None] * e) / length[:, None]
+        u_dot = np.einsum("kji,kj->ki", self._barrel_rot0, e_dot)
+        q2_dot = u_dot[:, 0] / np.cos(q2)
+        q1_dot = (u[:, 1] * u_dot[:, 2] - u[:, 2] * u_dot[:, 1]) / (u[:, 1] ** 2 + u[:, 2] ** 2)
+
+        a, d = self.free_qpos_adr, self.free_dof_adr
+        data.qpos[a : a + 3] = pose[:3]
+        data.qpos[a + 3 : a + 7] = quat
+        data.qpos[self.hinge_qpos_adr[:, 0]] = q1
+        data.qpos[self.hinge_qpos_adr[:, 1]] = q2
+        data.qpos[self.slide_qpos_adr] = length - self.retracted_length_m
+        data.qvel[:] = 0.0
+        data.qvel[d : d + 3] = twist[:3]
+        data.qvel[d + 3 : d + 6] = rot.T @ twist[3:]  # free joint: angular velocity in body frame
+        data.qvel[self.hinge_dof_adr[:, 0]] = q1_dot
+        data.qvel[self.hinge_dof_adr[:, 1]] = q2_dot
+        data.qvel[self.slide_dof_adr] = rate
+        mujoco.mj_forward(self.model, data)
+
+    def static_leg_forces(self, data: mujoco.MjData) -> np.ndarray:
+        """Slide forces (6,) [N] that hold the current configuration at rest, from MuJoCo.
+
+        Solves the generalised statics of the whole closed chain, B tau + Jc^T lambda = qfrc_bias
+        (nv equations; 6 slide forces tau + 18 connect forces lambda), with Jc the connect
+        Jacobian from `mj_jacSite` and qfrc_bias the gravity forces at qvel = 0. Includes the legs'
+        own weight; ignores friction. The configuration must be assembled; qvel is not used.
+        """
+        m = self.model
+        work = mujoco.MjData(m)
+        work.qpos[:] = data.qpos
+        mujoco.mj_forward(m, work)  # qvel = 0: qfrc_bias is gravity only
+        nv = m.nv
+        cols = [np.zeros((nv, N_LEGS))]
+        cols[0][self.slide_dof_adr, np.arange(N_LEGS)] = m.actuator_gear[self.actuator_ids, 0]
+        jp1, jp2 = np.zeros((3, nv)), np.zeros((3, nv))
+        for k in range(N_LEGS):
+            mujoco.mj_jacSite(m, work, jp1, None, int(self.rod_end_site_ids[k]))
+            mujoco.mj_jacSite(m, work, jp2, None, int(self.top_site_ids[k]))
+            cols.append((jp1 - jp2).T)
+        a_mat = np.hstack(cols)  # (nv, 6 + 18)
+        sol = np.linalg.solve(a_mat, work.qfrc_bias)
+        return sol[:N_LEGS]
+
+    def reset_home(self, data: mujoco.MjData) -> None:
+        """Reset `data` to the home pose at rest, with ctrl = the static slide forces [N]."""
+        mujoco.mj_resetData(self.model, data)
+        data.qpos[:] = self.home_qpos
+        data.ctrl[self.actuator_ids] = self.home_leg_forces_n
+        mujoco.mj_forward(self.model, data)
+
+
+# --------------------------------------------------------------------- loading
+def _as_vec(value, n: int, name: str, fix: str) -> np.ndarray:
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{name} must be {n} numbers, got {value!r}; {fix}") from None
+    if arr.shape != (n,) or not np.all(np.isfinite(arr)):
+        raise ConfigError(f"{name} must be {n} finite numbers, got {value!r}; {fix}")
+    return arr
+
+
+def _positive(value, name: str, fix: str, *, allow_zero: bool = False) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{name} must be a number, got {value!r}; {fix}") from None
+    if not np.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
+        kind = "non-negative" if allow_zero else "positive"
+        raise ConfigError(f"{name} must be {kind} and finite, got {value!r}; {fix}")
+    return v
+
+
+def _payload_inertia(value) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """(diag (3,), None) or (None, full (6,) ixx iyy izz ixy ixz iyz) from (3,) or (3, 3)."""
+    fix = "give 3 principal moments or a symmetric positive-definite 3x3 matrix [kg m^2]"
+    arr = np.asarray(value, dtype=float)
+    if arr.shape == (3,):
+        full = np.diag(arr)
+    elif arr.shape == (3, 3):
+        full = arr
+    else:
+        raise ConfigError(f"payload_inertia_kg_m2 has shape {arr.shape}; {fix}")
+    if not np.all(np.isfinite(full)) or not np.allclose(full, full.T, rtol=0, atol=1e-9 * np.abs(full).max()):
+        raise ConfigError(f"payload_inertia_kg_m2 must be finite and symmetric; {fix}")
+    ev = np.linalg.eigvalsh(full)
+    # A rigid body's principal moments obey the triangle inequality I1 + I2 >= I3.
+    if ev[0] <= 0 or ev[0] + ev[1] < ev[2] * (1 - 1e-9):
+        raise ConfigError(
+            f"payload_inertia_kg_m2 principal moments {ev} are not those of a rigid body "
+            f"(positive, I1 + I2 >= I3); {fix}"
+        )
+    if arr.shape == (3,):
+        return arr, None
+    return None, np.array([full[0, 0], full[1, 1], full[2, 2], full[0, 1], full[0, 2], full[1, 2]])
+
+
+def _apply_overrides(spec: mujoco.MjSpec, *, payload_mass_kg, payload_com_m, payload_inertia_kg_m2,
+                     timestep_s, slide_damping_n_s_per_m, slide_frictionloss_n) -> None:
+    if any(v is not None for v in (payload_mass_kg, payload_com_m, payload_inertia_kg_m2)):
+        payload = spec.body("payload")
+        if payload is None:
+            raise ConfigError("payload overrides need a body named 'payload' in the model")
+        old_mass = float(payload.mass)
+        if payload_mass_kg is not None:
+            mass = _positive(payload_mass_kg, "payload_mass_kg", "give the payload mass in kg")
+            payload.mass = mass
+            if payload_inertia_kg_m2 is None:
+                # Same shape of body, scaled: inertia proportional to mass.
+                payload.inertia = np.asarray(payload.inertia) * (mass / old_mass)
+        if payload_com_m is not None:
+            com = _as_vec(payload_com_m, 3, "payload_com_m",
+                          "give the payload CoM in the platform frame [m]")
+            # The payload body frame is at its CoM; the drawn block moves with it.
+            payload.pos = com
+            payload.ipos = np.zeros(3)
+        if payload_inertia_kg_m2 is not None:
+            diag, full = _payload_inertia(payload_inertia_kg_m2)
+            if diag is not None:
+                payload.inertia = diag
+                payload.iquat = [1.0, 0.0, 0.0, 0.0]
+                payload.fullinertia = [np.nan, 0, 0, 0, 0, 0]
+            else:
+                payload.fullinertia = full
+        payload.explicitinertial = True
+
+    if timestep_s is not None:
+        dt = _positive(timestep_s, "timestep_s", "give the physics step in seconds, e.g. 5e-4")
+        if dt > 2e-3:
+            raise ConfigError(
+                f"timestep_s = {dt} s is too coarse for the hydraulic coupling; use <= 2e-3 s "
+                "(hydraulics.md 5.3 recommends 5e-4 s)"
+            )
+        spec.option.timestep = dt
+        # Keep the loop closure as stiff as MuJoCo allows: time constant = 2 x timestep.
+        for eq in spec.equalities:
+            ref = np.array(eq.solref, dtype=float)
+            ref[0] = 2.0 * dt
+            eq.solref = ref
+
+    for k in range(1, N_LEGS + 1):
+        joint = spec.joint(f"leg{k}_slide")
+        if slide_damping_n_s_per_m is not None:
+            c = _positive(slide_damping_n_s_per_m, "slide_damping_n_s_per_m",
+                          "give the viscous leg friction in N s/m (>= 0)", allow_zero=True)
+            damping = np.array(joint.damping, dtype=float)
+            damping[0] = c
+            joint.damping = damping
+        if slide_frictionloss_n is not None:
+            joint.frictionloss = _positive(slide_frictionloss_n, "slide_frictionloss_n",
+                                           "give the Coulomb leg friction in N (>= 0)",
+                                           allow_zero=True)
+
+
+def _id(model: mujoco.MjModel, objtype: mujoco.mjtObj, name: str) -> int:
+    i = mujoco.mj_name2id(model, objtype, name)
+    if i < 0:
+        raise ConfigError(
+            f"the model has no {objtype.name.removeprefix('mjOBJ_').lower()} named {name!r}; "
+            "use an MJCF that follows the naming of models/stewart_platform.xml"
+        )
+    return i
+
+
+def _check(cond: bool, what: str) -> None:
+    if not cond:
+        raise ConfigError(f"leg convention broken: {what}; see docs/model.md (leg chain)")
+
+
+def load_platform(
+    path: str | Path | None = None,
+    *,
+    payload_mass_kg: float | None = None,
+    payload_com_m=None,
+    payload_inertia_kg_m2=None,
+    timestep_s: float | None = None,
+    slide_damping_n_s_per_m: float | None = None,
+    slide_frictionloss_n: float | None = None,
+) -> Platform:
+    """Compile the platform model and read its geometry and indices.
+
+    path: MJCF file (default models/scene.xml). Overrides (applied with MjSpec before compiling):
+    payload_mass_kg [kg] (inertia scaled with it unless given); payload_com_m (3,) payload CoM in
+    the platform frame [m]; payload_inertia_kg_m2 (3,) principal moments or (3, 3) about the
+    payload CoM [kg m^2]; timestep_s [s] (loop-closure time constant kept at 2 x timestep);
+    slide_damping_n_s_per_m [N s/m] and slide_frictionloss_n [N] for all six slides.
+    Raises ConfigError for a missing file, a bad override or a model that breaks the conventions,
+    and when the stored home keyframe no longer matches the inverse kinematics.
+    """
+    path = DEFAULT_MODEL_PATH if path is None else Path(path)
+    if not path.is_file():
+        raise ConfigError(f"model file {path} does not exist; give the path of an MJCF file")
+    try:
+        spec = mujoco.MjSpec.from_file(str(path))
+    except Exception as exc:  # MuJoCo raises ValueError with the parser message
+        raise ConfigError(f"cannot parse {path}: {exc}") from exc
+    _apply_overrides(
+        spec,
+        payload_mass_kg=payload_mass_kg,
+        payload_com_m=payload_com_m,
+        payload_inertia_kg_m2=payload_inertia_kg_m2,
+        timestep_s=timestep_s,
+        slide_damping_n_s_per_m=slide_damping_n_s_per_m,
+        slide_frictionloss_n=slide_frictionloss_n,
+    )
+    try:
+        model = spec.compile()
+    except Exception as exc:
+        raise ConfigError(f"cannot compile {path} with these overrides: {exc}") from exc
+    return _build_platform(model, path)
+
+
+def _build_platform(model: mujoco.MjModel, path: Path) -> Platform:
+    O = mujoco.mjtObj
+    legs = range(1, N_LEGS + 1)
+    base_sites = np.array([_id(model, O.mjOBJ_SITE, f"leg{k}_base") for k in legs])
+    top_sites = np.array([_id(model, O.mjOBJ_SITE, f"leg{k}_top") for k in legs])
+    rod_sites = np.array([_id(model, O.mjOBJ_SITE, f"leg{k}_rod_end") for k in legs])
+    slides = [_id(model, O.mjOBJ_JOINT, f"leg{k}_slide") for k in legs]
+    hinges = [[_id(model, O.mjOBJ_JOINT, f"leg{k}_u{j}") for j in (1, 2)] for k in legs]
+    actuators = np.array([_id(model, O.mjOBJ_ACTUATOR, f"leg{k}_force") for k in legs])
+    equalities = np.array([_id(model, O.mjOBJ_EQUALITY, f"leg{k}_connect") for k in legs])
+    platform_id = _id(model, O.mjOBJ_BODY, "platform")
+    free_id = _id(model, O.mjOBJ_JOINT, "platform_free")
+    _check(model.jnt_type[free_id] == mujoco.mjtJoint.mjJNT_FREE
+           and model.jnt_bodyid[free_id] == platform_id, "platform_free must be the platform's free joint")
+
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)  # base is static: its sites are fixed in the world
+    base_points = data.site_xpos[base_sites].copy()
+    top_points = np.empty((N_LEGS, 3))
+    barrel_rot0 = np.empty((N_LEGS, 3, 3))
+    retracted = np.empty(N_LEGS)
+    strokes = np.empty(N_LEGS)
+    for i, k in enumerate(legs):
+        _check(model.site_bodyid[top_sites[i]] == platform_id, f"leg{k}_top must be on the platform")
+        top_points[i] = model.site_pos[top_sites[i]]
+        u1, u2 = hinges[i]
+        barrel = model.jnt_bodyid[u1]
+        rod = model.jnt_bodyid[slides[i]]
+        _check(model.body_dofnum[barrel] == 2 and model.jnt_bodyid[u2] == barrel
+               and model.jnt_type[u1] == mujoco.mjtJoint.mjJNT_HINGE
+               and model.jnt_type[u2] == mujoco.mjtJoint.mjJNT_HINGE,
+               f"leg{k}_u1 and leg{k}_u2 must be the two hinges of the barrel")
+        _check(np.allclose(model.jnt_axis[u1], [1, 0, 0]) and np.allclose(model.jnt_axis[u2], [0, 1, 0])
+               and np.allclose(model.jnt_pos[[u1, u2]], 0, atol=_GEOM_TOL),
+               f"leg{k} hinges must be about the barrel's x then y axes, at its origin")
+        _check(model.body_parentid[rod] == barrel and model.body_dofnum[rod] == 1
+               and model.jnt_type[slides[i]] == mujoco.mjtJoint.mjJNT_SLIDE
+               and np.allclose(model.jnt_axis[slides[i]], [0, 0, 1]),
+               f"leg{k}_rod must be the barrel's child on a slide along the barrel z axis")
+        _check(np.allclose(model.body_pos[rod][:2], 0, atol=_GEOM_TOL)
+               and np.allclose(model.body_quat[rod], [1, 0, 0, 0])
+               and model.site_bodyid[rod_sites[i]] == rod
+               and np.allclose(model.site_pos[rod_sites[i]], 0, atol=_GEOM_TOL),
+               f"leg{k}_rod frame must lie on the barrel z axis with leg{k}_rod_end at its origin")
+        _check(np.allclose(data.xpos[barrel], base_points[i], atol=_GEOM_TOL),
+               f"leg{k}_barrel must sit at site leg{k}_base")
+        _check(model.jnt_range[slides[i], 0] == 0 and model.jnt_limited[slides[i]],
+               f"leg{k}_slide range must start at 0 (full retraction)")
+        retracted[i] = model.body_pos[rod][2]
+        strokes[i] = model.jnt_range[slides[i], 1]
+        barrel_rot0[i] = data.xmat[barrel].reshape(3, 3)  # hinge angles are 0 at qpos0
+        _check(model.eq_type[equalities[i]] == mujoco.mjtEq.mjEQ_CONNECT
+               and model.eq_objtype[equalities[i]] == O.mjOBJ_SITE
+               and {model.eq_obj1id[equalities[i]], model.eq_obj2id[equalities[i]]}
+               == {rod_sites[i], top_sites[i]},
+               f"leg{k}_connect must connect sites leg{k}_rod_end and leg{k}_top")
+        _check(model.actuator_trnid[actuators[i], 0] == slides[i],
+               f"leg{k}_force must act on leg{k}_slide")
+    _check(np.ptp(retracted) < _GEOM_TOL and np.ptp(strokes) < _GEOM_TOL,
+           "all legs must have the same retracted length and stroke")
+
+    fa, fd = int(model.jnt_qposadr[free_id]), int(model.jnt_dofadr[free_id])
+    home_position = model.qpos0[fa : fa + 3].copy()
+    home_quat = model.qpos0[fa + 3 : fa + 7].copy()
+    platform = Platform(
+        model=model,
+        path=path,
+        base_points=_readonly(base_points),
+        top_points=_readonly(top_points),
+        retracted_length_m=float(retracted[0]),
+        stroke_m=float(strokes[0]),
+        home_position=_readonly(home_position),
+        home_quaternion=_readonly(home_quat),
+        home_qpos=_readonly(model.qpos0),  # replaced below by the assembled configuration
+        home_leg_forces_n=_readonly(np.zeros(N_LEGS)),
+        slide_qpos_adr=_readonly(model.jnt_qposadr[slides]).astype(int),
+        slide_dof_adr=_readonly(model.jnt_dofadr[slides]).astype(int),
+        hinge_qpos_adr=_readonly(model.jnt_qposadr[np.array(hinges)]).astype(int),
+        hinge_dof_adr=_readonly(model.jnt_dofadr[np.array(hinges)]).astype(int),
+        actuator_ids=actuators,
+        equality_ids=equalities,
+        base_site_ids=base_sites,
+        top_site_ids=top_sites,
+        rod_end_site_ids=rod_sites,
+        platform_body_id=int(platform_id),
+        free_qpos_adr=fa,
+        free_dof_adr=fd,
+        _barrel_rot0=_readonly(barrel_rot0),
+    )
+    for arr in (platform.slide_qpos_adr, platform.slide_dof_adr, platform.hinge_qpos_adr,
+                platform.hinge_dof_adr, actuators, equalities, base_sites, top_sites, rod_sites):
+        arr.setflags(write=False)
+
+    platform.assemble(data, np.concatenate([home_position, home_quat]))
+    home_qpos = data.qpos.copy()
+    forces = platform.static_leg_forces(data)
+    object.__setattr__(platform, "home_qpos", _readonly(home_qpos))
+    object.__setattr__(platform, "home_leg_forces_n", _readonly(forces))
+
+    key = mujoco.mj_name2id(model, O.mjOBJ_KEY, "home")
+    if key >= 0:
+        stored = model.key_qpos[key]
+        if np.max(np.abs(stored - home_qpos)) > _KEY_TOL:
+            raise ConfigError(
+                f"the home keyframe of {path} does not match the inverse kinematics of the "
+                f"platform pose (max difference {np.max(np.abs(stored - home_qpos)):.3g}); "
+                "run scripts/make_home_keyframe.py"
+            )
+        # The hold forces depend on the (possibly overridden) masses: keep the keyframe consistent.
+        model.key_ctrl[key, actuators] = forces
+    return platform
