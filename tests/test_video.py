@@ -135,3 +135,25 @@ def test_render_run_from_report(box_model, tmp_path):
     assert len(frames) == 5
     with pytest.raises(ConfigError, match="pid"):
         render_run(out, run="afsmc", loader=loader)
+
+
+def test_headless_default_works_when_mujoco_was_imported_first(tmp_path):
+    # the CLI imports the simulation (and mujoco, which then picks GLFW) before stewart.video
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import mujoco, numpy as np\n"
+        "from stewart.video import render_video\n"
+        "m = mujoco.MjModel.from_xml_string(open('box.xml').read())\n"
+        "info = render_video(m, np.zeros((3, m.nq)), np.array([0, .1, .2]), 'v.mp4', fps=10, width=32, height=24)\n"
+        "print(info.frames)\n"
+    )
+    (tmp_path / "box.xml").write_text(BOX_XML)
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "DISPLAY", "WAYLAND_DISPLAY",
+                                                            "PYOPENGL_PLATFORM")}
+    out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=env, capture_output=True, text=True,
+                         timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "3"
