@@ -3,7 +3,6 @@ import mujoco
 import numpy as np
 import pytest
 
-import stewart.video as video
 from stewart.errors import ConfigError
 from stewart.report import RunRecord, write_report
 from stewart.result import SimulationResult
