@@ -321,6 +321,7 @@ def _apply_overrides(spec: mujoco.MjSpec, *, payload_mass_kg, payload_com_m, pay
                 payload.fullinertia = [np.nan, 0, 0, 0, 0, 0]
             else:
                 payload.fullinertia = full
+                payload.inertia = np.zeros(3)  # MjSpec: a zero diagonal means "not given"
         payload.explicitinertial = True
 
     if timestep_s is not None:
