@@ -475,3 +475,27 @@ def hold_point(x: float, force: float, params: HydraulicParams):
     u0 = brentq(resid, -1.0, 1.0, xtol=1e-16, rtol=4 * np.finfo(float).eps, maxiter=200)
     p1, p2 = steady_pressures(x, 0.0, u0, p)
     return p1, p2, float(u0)
+
+
+def measure_step_cost_us(n_legs: int = 6, n_calls: int = 200_000, repeats: int = 5) -> float:
+    """Best-of-`repeats` wall time of one `advance_into` call [us], numba dispatch included."""
+    import time
+
+    legs = HydraulicLegs(HydraulicParams(), n_legs, dt=5e-4)
+    x = np.full(n_legs, 0.25)
+    v = np.zeros(n_legs)
+    u = legs.set_hold(x, 3010.0)
+    f = np.zeros(n_legs)
+    legs.advance_into(x, v, u, f)  # compile / load the cache outside the timing
+    best = math.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(n_calls):
+            legs.advance_into(x, v, u, f)
+        best = min(best, (time.perf_counter() - t0) / n_calls * 1e6)
+    return best
+
+
+if __name__ == "__main__":  # python -m stewart.hydraulics : kernel cost per call
+    for n in (1, 6, 60):
+        print(f"advance_into, {n} legs: {measure_step_cost_us(n):.3f} us per call")

@@ -145,3 +145,45 @@ class SingleLeg:
             if abs(dv) < 1e-14 + 1e-12 * abs(v):
                 break
         return v
+
+
+def convergence_study(params: HydraulicParams | None = None, dts=(1e-3, 5e-4, 2.5e-4),
+                      t_end: float = 0.5, mass_kg: float = 376.0, load_force_n: float = 3010.0,
+                      x0: float = 0.25, amplitude: float = 0.1, freq_hz: float = 2.0):
+    """Production scheme vs Radau (rtol 1e-9) for a 2 Hz sine command around the hold bias.
+
+    Returns a list of dicts: dt [s], max errors of x [m], v [m/s], p1, p2 [Pa] over the samples
+    t = k * 1 ms (all dt must divide 1 ms), and the observed order against the previous row.
+    """
+    p = params if params is not None else HydraulicParams()
+    leg = SingleLeg(p, mass_kg, load_force_n)
+    y0, u0 = leg.hold_state(x0)
+
+    def cmd(t):
+        return u0 + amplitude * math.sin(2 * math.pi * freq_hz * t)
+
+    t_s = np.arange(int(round(t_end / 1e-3)) + 1) * 1e-3
+    ref = leg.reference(y0, cmd, t_s[-1], t_eval=t_s)
+    rows = []
+    for dt in dts:
+        k = int(round(1e-3 / dt))
+        if abs(k * dt - 1e-3) > 1e-15:
+            raise ConfigError(f"dt = {dt!r} is out of range; valid: 1 ms / integer")
+        run = leg.simulate(y0, cmd, t_s[-1], dt)
+        err = np.max(np.abs(run.y[::k][: len(t_s), :4] - ref.y[:, :4]), axis=0)
+        row = {"dt": dt, "x": err[0], "v": err[1], "p1": err[2], "p2": err[3]}
+        if rows:
+            prev = rows[-1]
+            row["order_x"] = math.log(prev["x"] / err[0]) / math.log(prev["dt"] / dt)
+            row["order_p1"] = math.log(prev["p1"] / err[2]) / math.log(prev["dt"] / dt)
+        rows.append(row)
+    return rows
+
+
+if __name__ == "__main__":  # python -m stewart.single_leg : the convergence table of docs/hydraulics.md
+    print("| dt [s] | max x err [mm] | max v err [mm/s] | max p1 err [MPa] | max p2 err [MPa] | order (x, p1) |")
+    print("|---|---|---|---|---|---|")
+    for r in convergence_study(dts=(1e-3, 5e-4, 2.5e-4, 1.25e-4)):
+        order = f"{r['order_x']:.2f}, {r['order_p1']:.2f}" if "order_x" in r else "-"
+        print(f"| {r['dt']:.3g} | {r['x']*1e3:.5f} | {r['v']*1e3:.4f} | {r['p1']/1e6:.5f} | "
+              f"{r['p2']/1e6:.5f} | {order} |")
