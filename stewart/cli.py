@@ -89,7 +89,7 @@ def _out_dir(args, scenario_name: str) -> Path:
 
     if args.out:
         return Path(args.out)
-    return default_run_dir("runs", scenario_name)
+    return default_run_dir(scenario_name, root="runs")
 
 
 def _summarise(report_dir: Path) -> dict:
