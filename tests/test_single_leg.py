@@ -111,10 +111,11 @@ def test_invariants_and_energy_with_closed_valve():
 def test_convergence_against_radau_is_first_order():
     rows = convergence_study(dts=(1e-3, 5e-4, 2.5e-4), t_end=0.3)
     for r in rows[1:]:
-        # staggered mechanics/hydraulics + linearly implicit Euler: first order (measured 0.94-0.97)
+        # staggered mechanics/hydraulics + linearly implicit Euler: first order (measured p1: 0.86, 0.93;
+        # x: 0.77, 0.89 over 0.3 s; both approach 1 for smaller dt, see docs/hydraulics.md)
         assert 0.8 < r["order_p1"] < 1.2
         assert 0.6 < r["order_x"] < 1.3  # x error is smallest (1 um) and least clean
-    # absolute accuracy at the production dt 0.5 ms (measured 0.7 um, 5.3 kPa)
+    # absolute accuracy at the production dt 0.5 ms (measured 0.66 um, 4.7 kPa)
     assert rows[1]["x"] < 5e-6 and rows[1]["p1"] < 2e4
 
 
