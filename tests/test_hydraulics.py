@@ -304,7 +304,7 @@ def test_bounds_under_random_commands(seed, dt, amp):
     q = P.replace(transition_pressure_pa=float(rng.choice([1e3, 1e4, 2e5])))
     legs = HydraulicLegs(q, 6, dt=dt)
     x = rng.uniform(0, 0.5, 6)
-    legs.set_hold(x, rng.uniform(-5e3, 5e3, 6))
+    legs.state[:, :2] = rng.uniform(q.min_pressure_pa, legs.pressure_ceiling_pa, (6, 2))
     f = np.zeros(6)
     for _ in range(200):
         x = x + rng.normal(0, 0.02, 6)  # positions may even leave [0, S]
