@@ -122,15 +122,15 @@ class Platform:
     def top_points_world(self, data: mujoco.MjData) -> np.ndarray:
         """World positions (6, 3) of the top joint centres from the free-joint qpos [m]."""
         a = self.free_qpos_adr
-        rot = _quat_to_mat(data.qpos[a + 3 : a + 7])
-        return self.top_points @ rot.T + data.qpos[a : a + 3]
+        return self.top_points @ _quat_to_mat(data.qpos[a + 3 : a + 7]).T + data.qpos[a : a + 3]
 
     def leg_lengths(self, data: mujoco.MjData) -> np.ndarray:
         """Leg lengths (6,) [m]: distance between the legK_base and legK_top sites.
 
         Computed from qpos (not from `site_xpos`), so it is current right after `mj_step`.
         """
-        return np.linalg.norm(self.top_points_world(data) - self.base_points, axis=1)
+        diff = self.top_points_world(data) - self.base_points
+        return np.sqrt(np.einsum("ij,ij->i", diff, diff))
 
     def piston_positions(self, data: mujoco.MjData) -> np.ndarray:
         """Piston positions x = leg length - retracted length (6,) [m]."""
@@ -138,13 +138,23 @@ class Platform:
 
     def leg_velocities(self, data: mujoco.MjData) -> np.ndarray:
         """Leg length rates (6,) [m/s] of the site distances, from qpos/qvel (always current)."""
-        a, d = self.free_qpos_adr, self.free_dof_adr
+        return self.leg_state(data)[1]
+
+    def leg_state(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
+        """(leg lengths (6,) [m], leg rates (6,) [m/s]) in one pass, from qpos/qvel.
+
+        Per-step hot path: written with plain matrix products (np.cross costs ~40 us here).
+        """
+        a, dv = self.free_qpos_adr, self.free_dof_adr
         rot = _quat_to_mat(data.qpos[a + 3 : a + 7])
         r = self.top_points @ rot.T  # (6, 3) top points relative to the frame origin, world axes
         diff = r + data.qpos[a : a + 3] - self.base_points
-        e = diff / np.linalg.norm(diff, axis=1)[:, None]
-        v_top = data.qvel[d : d + 3] + np.cross(rot @ data.qvel[d + 3 : d + 6], r)
-        return np.einsum("ij,ij->i", e, v_top)
+        length = np.sqrt(np.einsum("ij,ij->i", diff, diff))
+        wx, wy, wz = rot @ data.qvel[dv + 3 : dv + 6]  # free joint: angular velocity in body frame
+        # v_top = v + w x r; w x r = r @ skew(w).T
+        skew_t = np.array([[0.0, wz, -wy], [-wz, 0.0, wx], [wy, -wx, 0.0]])
+        v_top = r @ skew_t + data.qvel[dv : dv + 3]
+        return length, np.einsum("ij,ij->i", diff, v_top) / length
 
     def closure_errors(self, data: mujoco.MjData) -> np.ndarray:
         """Distance (6,) [m] between each rod end and its platform site (the connect residuals).
