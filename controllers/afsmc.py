@@ -1,0 +1,263 @@
+"""Adaptive fuzzy sliding mode control (paper eq. 9-18, 25, 26), vectorised over N channels.
+
+Sign convention (afsmc.md 1.4, left column, = Liu chap8_7): e = x - x_ref, s = lambda1 e + e_dot,
+
+    u = (1/g_hat) (-f_hat + a_ref - lambda1 e_dot - h_hat(s))
+    theta_f' = +r1 s xi(x),  theta_g' = +r2 s xi(x) u,  theta_h' = +r3 s phi(s)
+
+so that s' = (f - f_hat) + (g - g_hat) u - h_hat + d and V = s^2/2 + sum |theta - theta*|^2/(2 r)
+has V' = s w - s h(s | theta_h*) (eq. 20-22 with consistent signs). A positive s means "too far out
+or moving out too fast", and -lambda1 e_dot - h_hat then lowers u.
+
+Two modes (docs/controllers.md gives the reasons and the measured effect of each change):
+
+- `mode="paper"`: eq. 17/18 as printed: f_hat = theta_f^T xi, g_hat = theta_g^T xi, h_hat =
+  theta_h^T phi; eq. 25/26 sets on the raw SI state and raw s (including the decreasing "positive"
+  s-set), r1 = 0.5, r2 = 0.1, r3 = 1, lambda1 = 5, every theta(0) = 0.1 (Liu's code). No
+  projection. On the paper's plant (b ~ 8.9e5) it cannot work (afsmc.md 3.4); a non-finite command
+  is returned as NaN (not clipped into a finite one) so that the simulation loop stops cleanly.
+- `mode="corrected"` (default):
+  * increasing positive s-set; x, v scaled to the universe by (x - x_center)/x_range, v/v_range
+    and clipped (the basis never vanishes); s scaled by s_ref;
+  * f_hat = f0(x) + theta_f^T xi with the nominal f0 = -a0 x - a1 v, |theta_f,l| <= f_max;
+  * g_hat = b theta_g^T xi with theta_g,l projected into [theta_g_min, theta_g_max]; since xi >= 0
+    and sum xi = 1, b theta_g_min <= g_hat <= b theta_g_max for any input;
+  * theta_h(0) = [-eta0, 0, eta0] (h_hat ~ eta0 sgn(s) from t = 0), |theta_h,k| <= h_max;
+  * a linear reaching term -k_s s in the bracket: the Z-set makes h_hat flat around s = 0, where the
+    adaptive laws alone are pure integrators of s (undamped); k_s adds -k_s s^2 to V';
+  * optional sigma-modification (theta' = r(s xi - sigma (theta - theta(0))), leakage towards
+    the initial guess) and a dead zone |s| < dead_zone
+    in which adaptation stops (both off by default).
+
+Discretisation at dt: the command is computed from theta_k, then theta_{k+1} = proj(theta_k +
+dt theta'_k) (explicit Euler) with the applied (clipped) command in the theta_g law.
+
+For the six legs: the controller sees absolute leg lengths (~1.35 m), so pass `x_center` (the
+mid-stroke length [m]), `x_range` (half the excursion plus margin [m]), `v_range` [m/s] and a
+`plant=NominalPlant.leg_velocity_source(Kv, lam)`; eta0, f_max, s_ref scale with the plant
+(docs/controllers.md, "Scaling to the legs").
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from controllers.base import Controller
+from controllers.errors import ParameterError
+from controllers.fuzzy import FuzzyBasis
+from controllers.nominal import NominalPlant
+from controllers.registry import check_choice, check_real
+
+MODES = ("corrected", "paper")
+
+# Parameters every mode uses, then mode-only ones. None in the signature means "mode default".
+_COMMON = ("u_max", "lambda1", "r1", "r2", "r3")
+PAPER_DEFAULTS: dict[str, Any] = {
+    "u_max": 1.0,
+    # paper section 4: lambda1 = 5, r1 = 0.5, r2 = 0.1, r3 = 1.
+    "lambda1": 5.0,
+    "r1": 0.5,
+    "r2": 0.1,
+    "r3": 1.0,
+    # Liu chap8_7ctrl.m initial value of every consequent (afsmc.md 1.2, 3.4); the paper gives none.
+    "theta0": 0.1,
+}
+CORRECTED_DEFAULTS: dict[str, Any] = {
+    "u_max": 1.0,
+    # Tuned on the paper scenario (docs/controllers.md, "Tuning"): lambda1 = 20 [1/s] gives
+    # e-decay time 50 ms on s = 0, and |lambda1| * dt = 2e-3 << 1 at 10 kHz.
+    "lambda1": 20.0,
+    # Adaptation rates [units of theta per (m/s) per s]; tuned on the paper scenario
+    # (docs/controllers.md, "Tuning"). r3 with k_s sets the s-loop inside the Z-set:
+    # s'' + k_s s' + r3 s ~ 0, omega = sqrt(r3) = 3.2e3 rad/s, zeta = k_s/(2 sqrt(r3)) = 0.32.
+    "r1": 2.0e6,  # theta_f [m/s^2]
+    "r2": 1.0e4,  # theta_g [-] (g_hat = b theta_g^T xi)
+    "r3": 1.0e7,  # theta_h [m/s^2]
+    "x_center": 0.0,  # [m] centre of the position universe
+    "x_range": 0.25,  # [m] 0.2 m amplitude + 25 % (afsmc.md 3.3)
+    "v_range": 0.8,  # [m/s] 0.2 pi = 0.63 m/s peak + 27 %
+    "width": 0.5,  # [-] Gaussian width in universe units (paper pi/12 over pi/6)
+    # [m/s] s-scale: h_hat steps from its Z value to +-eta0 around |s| ~ 2.2 s_ref. Too thin a
+    # layer makes the sampled relay chatter (s_ref = 0.02 with k_s = 0: 80 mm, measured); 0.1 keeps
+    # |s| <~ 0.2 m/s during reaching while adaptation does the fine tracking inside the Z-set.
+    "s_ref": 0.1,
+    "eta0": 3000.0,  # [m/s^2] initial switching amplitude, sized for the perturbed case
+    "h_max": 1.0e4,  # [m/s^2] bound on |theta_h|
+    "f_max": 1.0e4,  # [m/s^2] bound on the learned residual |theta_f|
+    "theta_g_min": 0.3,  # [-] g_hat >= 0.3 b  (afsmc.md 3.1)
+    "theta_g_max": 3.0,  # [-] g_hat <= 3 b
+    "theta_g0": 1.0,  # [-] start at the nominal gain
+    "k_s": 2000.0,  # [1/s] linear reaching term -k_s s: damping inside the flat Z-set
+    "sigma": 0.0,  # [1/s] sigma-modification rate
+    "dead_zone": 0.0,  # [m/s] no adaptation while |s| < dead_zone
+}
+
+
+class AFSMC(Controller):
+    """Adaptive fuzzy sliding mode controller, N independent channels.
+
+    AFSMC(n_channels, dt [s], plant=NominalPlant | None (paper's plant), *, u_max=1.0,
+          mode="corrected" | "paper", lambda1 [1/s], r1, r2, r3 (adaptation rates), ...)
+    See PAPER_DEFAULTS / CORRECTED_DEFAULTS for every parameter, its unit and default.
+    """
+
+    name = "afsmc"
+
+    def __init__(
+        self,
+        n_channels: int,
+        dt: float,
+        plant: NominalPlant | None = None,
+        *,
+        u_max: float | None = None,
+        mode: str = "corrected",
+        lambda1: float | None = None,
+        r1: float | None = None,
+        r2: float | None = None,
+        r3: float | None = None,
+        theta0: float | None = None,
+        x_center: float | None = None,
+        x_range: float | None = None,
+        v_range: float | None = None,
+        width: float | None = None,
+        s_ref: float | None = None,
+        eta0: float | None = None,
+        h_max: float | None = None,
+        f_max: float | None = None,
+        theta_g_min: float | None = None,
+        theta_g_max: float | None = None,
+        theta_g0: float | None = None,
+        k_s: float | None = None,
+        sigma: float | None = None,
+        dead_zone: float | None = None,
+    ):
+        super().__init__(n_channels, dt)
+        own = "AFSMC"
+        self.mode = check_choice(own, "mode", mode, MODES)
+        self.name = "afsmc" if self.mode == "corrected" else "afsmc_paper"
+        given = {k: v for k, v in locals().items() if k in CORRECTED_DEFAULTS or k in PAPER_DEFAULTS}
+        given = {k: v for k, v in given.items() if v is not None}
+        defaults = CORRECTED_DEFAULTS if self.mode == "corrected" else PAPER_DEFAULTS
+        foreign = sorted(set(given) - set(defaults))
+        if foreign:
+            raise ParameterError(
+                f"AFSMC: parameter(s) {', '.join(foreign)} not used in mode={self.mode!r}; "
+                f"valid: {', '.join(sorted(defaults))}"
+            )
+        p = {**defaults, **given}
+        if plant is None:
+            plant = NominalPlant.paper()
+        if not isinstance(plant, NominalPlant):
+            raise ParameterError(f"AFSMC.plant must be a NominalPlant or None, got {plant!r}")
+        self.plant = plant
+
+        self.u_max = check_real(own, "u_max", p["u_max"], lo=0.0, lo_open=True)
+        self.lambda1 = check_real(own, "lambda1", p["lambda1"], lo=0.0, lo_open=True, unit="[1/s]")
+        self.r1 = check_real(own, "r1", p["r1"], lo=0.0)
+        self.r2 = check_real(own, "r2", p["r2"], lo=0.0)
+        self.r3 = check_real(own, "r3", p["r3"], lo=0.0)
+        if self.mode == "paper":
+            self.theta0 = check_real(own, "theta0", p["theta0"])
+            self.basis = FuzzyBasis.paper()
+        else:
+            self.x_center = check_real(own, "x_center", p["x_center"], unit="[m]")
+            self.x_range = check_real(own, "x_range", p["x_range"], lo=0.0, lo_open=True, unit="[m]")
+            self.v_range = check_real(own, "v_range", p["v_range"], lo=0.0, lo_open=True, unit="[m/s]")
+            self.width = check_real(own, "width", p["width"], lo=0.0, lo_open=True)
+            self.s_ref = check_real(own, "s_ref", p["s_ref"], lo=0.0, lo_open=True, unit="[m/s]")
+            self.h_max = check_real(own, "h_max", p["h_max"], lo=0.0, lo_open=True, unit="[m/s^2]")
+            self.eta0 = check_real(own, "eta0", p["eta0"], lo=0.0, hi=self.h_max, unit="[m/s^2]")
+            self.f_max = check_real(own, "f_max", p["f_max"], lo=0.0, unit="[m/s^2]")
+            self.theta_g_min = check_real(own, "theta_g_min", p["theta_g_min"], lo=0.0, lo_open=True)
+            self.theta_g_max = check_real(
+                own, "theta_g_max", p["theta_g_max"], lo=self.theta_g_min, unit=f"(>= theta_g_min)"
+            )
+            self.theta_g0 = check_real(
+                own, "theta_g0", p["theta_g0"], lo=self.theta_g_min, hi=self.theta_g_max,
+                unit="(within [theta_g_min, theta_g_max])",
+            )
+            self.k_s = check_real(own, "k_s", p["k_s"], lo=0.0, unit="[1/s]")
+            self.sigma = check_real(own, "sigma", p["sigma"], lo=0.0, unit="[1/s]")
+            self.dead_zone = check_real(own, "dead_zone", p["dead_zone"], lo=0.0, unit="[m/s]")
+            self.basis = FuzzyBasis.corrected(
+                self.x_center, self.x_range, self.v_range, self.s_ref, self.width
+            )
+        self.params = {k: p[k] for k in defaults}
+        self.reset()
+
+    @classmethod
+    def parameter_defaults(cls, mode: str = "corrected") -> dict[str, Any]:
+        """The parameters `mode` accepts and their defaults (plant None = the paper's plant)."""
+        check_choice("AFSMC", "mode", mode, MODES)
+        return {"plant": None, **(CORRECTED_DEFAULTS if mode == "corrected" else PAPER_DEFAULTS)}
+
+    # ------------------------------------------------------------------------------------------
+    def reset(self) -> None:
+        n, m = self.n_channels, self.basis.n_rules
+        if self.mode == "paper":
+            self.theta_f = np.full((n, m), self.theta0)
+            self.theta_g = np.full((n, m), self.theta0)
+            self.theta_h = np.full((n, 3), self.theta0)
+        else:
+            self.theta_f = np.zeros((n, m))
+            self.theta_g = np.full((n, m), self.theta_g0)
+            self._theta_h0 = np.array([-self.eta0, 0.0, self.eta0])
+            self.theta_h = np.tile(self._theta_h0, (n, 1))
+        nan = np.full(n, np.nan)
+        self._est = {"f_hat": nan.copy(), "g_hat": nan.copy(), "h_hat": nan.copy(), "s": nan.copy()}
+
+    def estimates(self) -> dict[str, np.ndarray]:
+        """f_hat [m/s^2], g_hat [m/s^2 per unit u], h_hat [m/s^2], s [m/s] of the last update, (N,)."""
+        return {k: v.copy() for k, v in self._est.items()}
+
+    def update(self, t, x_ref, v_ref, a_ref, x, v, p1=None, p2=None) -> np.ndarray:
+        x_ref = self._check("x_ref", x_ref)
+        v_ref = self._check("v_ref", v_ref)
+        a_ref = self._check("a_ref", a_ref)
+        x = self._check("x", x)
+        v = self._check("v", v)
+        e = x - x_ref
+        e_dot = v - v_ref
+        s = self.lambda1 * e + e_dot
+        xi = self.basis.xi(x, v)  # (N, 25)
+        phi = self.basis.phi(s)  # (N, 3)
+
+        with np.errstate(all="ignore"):  # paper mode may overflow; NaN is reported, not raised
+            f_learned = np.einsum("nl,nl->n", self.theta_f, xi)
+            g_unit = np.einsum("nl,nl->n", self.theta_g, xi)
+            h_hat = np.einsum("nk,nk->n", self.theta_h, phi)
+            if self.mode == "paper":
+                f_hat, g_hat = f_learned, g_unit
+            else:
+                f_hat = -self.plant.a0 * x - self.plant.a1 * v + f_learned
+                g_hat = self.plant.b * g_unit
+            bracket = -f_hat + a_ref - self.lambda1 * e_dot - h_hat
+            if self.mode == "corrected":
+                bracket = bracket - self.k_s * s
+            u_raw = bracket / g_hat
+            # A non-finite command must reach the caller as non-finite (clip would hide inf).
+            u = np.where(np.isfinite(u_raw), np.clip(u_raw, -self.u_max, self.u_max), np.nan)
+            self._est = {"f_hat": f_hat, "g_hat": g_hat, "h_hat": h_hat, "s": s}
+            self._adapt(s, xi, phi, np.where(np.isfinite(u), u, 0.0))
+        return u
+
+    def _adapt(self, s, xi, phi, u) -> None:
+        dt = self.dt
+        if self.mode == "paper":
+            self.theta_f = self.theta_f + dt * self.r1 * s[:, None] * xi
+            self.theta_g = self.theta_g + dt * self.r2 * (s * u)[:, None] * xi
+            self.theta_h = self.theta_h + dt * self.r3 * s[:, None] * phi
+            return
+        active = (np.abs(s) >= self.dead_zone)[:, None]  # dead zone: freeze inside |s| < dead_zone
+        sig = self.sigma
+        d_f = self.r1 * (s[:, None] * xi - sig * self.theta_f)
+        d_g = self.r2 * ((s * u)[:, None] * xi - sig * (self.theta_g - self.theta_g0))
+        d_h = self.r3 * (s[:, None] * phi - sig * (self.theta_h - self._theta_h0))
+        # Projection onto boxes (each contains theta*), so |theta - theta*| never grows by it.
+        self.theta_f = np.where(active, np.clip(self.theta_f + dt * d_f, -self.f_max, self.f_max), self.theta_f)
+        self.theta_g = np.where(
+            active, np.clip(self.theta_g + dt * d_g, self.theta_g_min, self.theta_g_max), self.theta_g
+        )
+        self.theta_h = np.where(active, np.clip(self.theta_h + dt * d_h, -self.h_max, self.h_max), self.theta_h)
