@@ -32,7 +32,7 @@
     -->
     <camera name="overview" pos="4.4 -4.4 3.0" xyaxes="1 1 0 -2.1 2.1 8.8" fovy="40"/>
     <!-- tracking: fixed position, always aimed at the platform (its subtree CoM, payload included). -->
-    <camera name="tracking" mode="targetbodycom" target="platform" pos="2.8 -2.2 2.2" fovy="45"/>
+    <camera name="tracking" mode="targetbodycom" target="platform" pos="3.8 -3.2 2.6" fovy="45"/>
     <!-- side: level view along -y showing the legs' stroke. -->
     <camera name="side" pos="0 -5.5 1.1" xyaxes="1 0 0 0 0 1" fovy="40"/>
   </worldbody>
