@@ -45,10 +45,10 @@ def steady_velocity_gains(params: HydraulicParams, load_force_n: float) -> tuple
 def nominal_leg_plant(
     params: HydraulicParams, load_force_n: float, lag_rate: float = DEFAULT_LAG_RATE
 ) -> NominalPlant:
-    """The controllers' nominal model of one leg: a lagged velocity source with the mean of the
-    extension and retraction gains (the adaptive terms learn the asymmetry)."""
+    """The controllers' nominal model of one leg: a lagged velocity source with the extension
+    gain for positive and the retraction gain for negative commands."""
     v_ext, v_ret = steady_velocity_gains(params, load_force_n)
-    return NominalPlant.leg_velocity_source(0.5 * (v_ext + v_ret), lag_rate)
+    return NominalPlant.leg_velocity_source(v_ext, lag_rate, retract_velocity_gain=v_ret)
 
 
 def make_leg_controllers(

@@ -88,7 +88,7 @@ def prepare(scenario: Scenario) -> Prepared:
         raise ScenarioError(f"{exc}; reduce the motion or move its centre", path=scenario.path, key="trajectory") from None
     data = mujoco.MjData(platform.model)
     samples = trajectory.sample(np.zeros(1))
-    platform.assemble(data, samples.position[0], samples.quaternion[0])
+    platform.assemble(data, np.concatenate([samples.position[0], samples.quaternion[0]]))
     static = equilibrium_leg_forces(platform, data)
     prepared = Prepared(
         scenario=scenario,

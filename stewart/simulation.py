@@ -76,40 +76,18 @@ def leg_references(kinematics: PlatformKinematics, trajectory, t: np.ndarray, pl
     length, rate, acceleration = kinematics.leg_references(
         samples.position, samples.quaternion, twist, accel
     )
-    kinematics.check_reachable(t, length, platform.retracted_length_m, platform.stroke_m)
+    kinematics.check_reachable(t, length)
     pose = np.hstack([samples.position, samples.quaternion])
     return LegReferences(t=t, length=length, rate=rate, acceleration=acceleration, pose=pose)
 
 
-def equilibrium_leg_forces(platform, data: mujoco.MjData, iterations: int = 4) -> np.ndarray:
-    """Leg forces [N] (6,) that hold the platform still at the current qpos (qvel = 0).
-
-    Found on the MuJoCo model itself (Newton on the platform's free-joint accelerations, with a
-    finite-difference Jacobian), so that it includes leg masses and the constraint solver; the
-    analytic J^-T statics are checked against it in the tests.
-    """
-    model = platform.model
-    dof = platform.free_dof_adr
+def equilibrium_leg_forces(platform, data: mujoco.MjData) -> np.ndarray:
+    """Leg forces [N] (6,) holding the platform still at data's configuration (qvel set to 0):
+    the constrained statics of the whole chain, leg weights included (Platform.static_leg_forces)."""
     data.qvel[:] = 0.0
-    force = np.zeros(6)
-
-    def platform_qacc(f):
-        data.ctrl[:] = f
-        mujoco.mj_forward(model, data)
-        return data.qacc[dof : dof + 6].copy()
-
-    for _ in range(iterations):
-        r = platform_qacc(force)
-        if np.max(np.abs(r)) < 1e-9:
-            break
-        jac = np.empty((6, 6))
-        for i in range(6):
-            df = np.zeros(6)
-            df[i] = 100.0  # [N]: qacc is affine in ctrl for a fixed constraint set
-            jac[:, i] = (platform_qacc(force + df) - r) / 100.0
-        force = force - np.linalg.solve(jac, r)
+    force = platform.static_leg_forces(data)
     data.ctrl[:] = force
-    mujoco.mj_forward(model, data)
+    mujoco.mj_forward(platform.model, data)
     return force
 
 
@@ -170,7 +148,7 @@ def simulate(
     refs = leg_references(kinematics, trajectory, t, platform)
 
     data = mujoco.MjData(model)
-    platform.assemble(data, refs.pose[0, :3], refs.pose[0, 3:])
+    platform.assemble(data, refs.pose[0])
     static_force = equilibrium_leg_forces(platform, data)
 
     slide_q = np.asarray(platform.slide_qpos_adr)
@@ -199,7 +177,9 @@ def simulate(
     free_q = platform.free_qpos_adr
     body = platform.platform_body_id
     payload_changes = sorted(disturbances.payload_changes, key=lambda p: p.time_s)
-    payload_body = platform.payload_body_id
+    payload_body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "payload")
+    if payload_changes and payload_body < 0:
+        raise ConfigError("payload changes need a body named 'payload' in the model")
     supply_nominal = hydraulics.supply_pressure_pa
     has_supply_changes = bool(disturbances.supply_changes)
     has_wrenches = bool(disturbances.wrenches)
