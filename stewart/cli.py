@@ -1,247 +1,343 @@
-"""The `stewart` command line.
+"""The `stewart` command line (also `python -m stewart`).
 
     stewart run SCENARIO [--controller NAME] [--out DIR] [--duration S] [--seed N] [--video]
-    stewart compare SCENARIO --controllers afsmc,pid,smc [--out DIR] [...]
+    stewart compare SCENARIO [--controllers afsmc,pid,smc] [--out DIR] [...]
     stewart render RUN_DIR [--fps N] [--width W] [--height H] [--camera NAME]
     stewart scenarios
 
-Exit codes: 0 every expectation holds; 1 an expectation fails (the report says which); 2 bad input
-(one line on stderr, no traceback); 3 the simulation failed (report and partial data still written).
+SCENARIO is a path to a .toml file or the name of a bundled scenario (`stewart scenarios`).
+NAME is a built-in controller (afsmc, afsmc_paper, pid, smc, pff) or `module:Class`, a user class
+implementing controllers.Controller, imported from the current folder or the Python path.
+
+Exit codes (EXIT_*):
+  0  the run(s) finished and every expectation of the primary run holds
+  1  an expectation failed (the summary and report.json say which)
+  2  bad input: scenario file, option or run folder (one line on stderr, no traceback, no report)
+  3  the simulation failed: the report and the data recorded so far are written, status "failed"
+  4  the video could not be rendered (no working EGL; `render`, or `run --video` that otherwise
+     exited 0): the report is kept; install libegl1 libegl-mesa0 libgl1-mesa-dri
+  5  internal error (a bug): the traceback is printed
+  130 interrupted (Ctrl-C)
 """
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
+import os
 import sys
 import time
+import traceback
 from pathlib import Path
 
-EXIT_OK, EXIT_EXPECTATION, EXIT_BAD_INPUT, EXIT_FAILED = 0, 1, 2, 3
+EXIT_OK, EXIT_EXPECTATION, EXIT_BAD_INPUT, EXIT_FAILED, EXIT_RENDER, EXIT_INTERNAL = 0, 1, 2, 3, 4, 5
+EXIT_INTERRUPTED = 130
 SCENARIO_DIR = Path(__file__).resolve().parent.parent / "scenarios"
+PROGRESS_DELAY_S = 2.0  # [s] of wall time before a progress bar appears
+
+
+class BadInput(Exception):
+    """A bad command-line value (exit code 2); the message names the option and the fix."""
 
 
 class _Progress:
-    """A one-line progress bar on stderr, shown only for runs that last more than a moment and
-    only on a terminal (quiet otherwise)."""
+    """A one-line progress bar on stderr for runs that last more than PROGRESS_DELAY_S of wall
+    time; nothing when quiet or when stderr is not a terminal. Called as progress(done, total)."""
 
-    def __init__(self, label: str, enabled: bool):
-        self.label = label
-        self.enabled = enabled and sys.stderr.isatty()
+    def __init__(self, enabled: bool, stream=None):
+        self.stream = stream or sys.stderr
+        self.enabled = enabled and hasattr(self.stream, "isatty") and self.stream.isatty()
+        self.label = ""
         self.start = time.perf_counter()
+        self.last_done = -1
+        self.shown = False
+
+    def begin(self, label: str) -> None:
+        self._finish_line()
+        self.label, self.start, self.last_done = label, time.perf_counter(), -1
+
+    def _finish_line(self) -> None:
+        if self.shown:
+            self.stream.write("\n")
+            self.stream.flush()
         self.shown = False
 
     def __call__(self, done: int, total: int) -> None:
         if not self.enabled:
             return
+        if done < self.last_done:  # the runner started the next run
+            self.begin(self.label)
+        self.last_done = done
         elapsed = time.perf_counter() - self.start
-        if elapsed < 2.0 and done < total:
+        if elapsed < PROGRESS_DELAY_S and not self.shown:
             return
-        frac = done / max(total, 1)
-        bar = "#" * int(30 * frac)
+        frac = min(max(done / max(total, 1), 0.0), 1.0)
         eta = elapsed / frac - elapsed if frac > 0 else 0.0
-        sys.stderr.write(f"\r{self.label:<24} [{bar:<30}] {100 * frac:5.1f} %  eta {eta:5.0f} s")
-        sys.stderr.flush()
+        bar = "#" * int(30 * frac)
+        self.stream.write(f"\r{self.label[:24]:<24} [{bar:<30}] {100 * frac:5.1f} %  eta {eta:5.0f} s ")
+        self.stream.flush()
         self.shown = True
         if done >= total:
-            sys.stderr.write("\n")
+            self._finish_line()
 
-    def reset(self, label: str) -> None:
-        if self.shown:
-            sys.stderr.write("\n")
-        self.label, self.start, self.shown = label, time.perf_counter(), False
+    def close(self) -> None:
+        self._finish_line()
 
 
-def _bad_input(message: str) -> int:
-    print(f"stewart: error: {message}", file=sys.stderr)
-    return EXIT_BAD_INPUT
+# ------------------------------------------------------------------------------------ helpers
+def _scenario_path(arg: str) -> Path:
+    path = Path(arg)
+    if not path.exists() and path.suffix == "" and (SCENARIO_DIR / f"{arg}.toml").is_file():
+        return SCENARIO_DIR / f"{arg}.toml"
+    return path
 
 
 def _load(args):
     from stewart.scenario import load_scenario
 
-    scenario = load_scenario(args.scenario)
-    changes = {}
-    if getattr(args, "duration", None) is not None:
-        if not args.duration > 0:
-            raise _CliInputError(f"--duration must be > 0 [s], got {args.duration}")
-        changes["duration_s"] = float(args.duration)
-        exp = scenario.expectations
-        if exp.metrics_start_s >= args.duration:
-            raise _CliInputError(
-                f"--duration {args.duration} s ends before the metrics window starts "
-                f"({exp.metrics_start_s} s); give a longer duration"
-            )
-    if getattr(args, "seed", None) is not None:
-        if args.seed < 0:
-            raise _CliInputError(f"--seed must be >= 0, got {args.seed}")
-        changes["seed"] = int(args.seed)
-    return dataclasses.replace(scenario, **changes) if changes else scenario
+    scenario = load_scenario(_scenario_path(args.scenario))
+    return scenario.with_overrides(duration_s=args.duration, seed=args.seed)
 
 
-class _CliInputError(Exception):
-    pass
+def _check_controller_name(name: str, option: str) -> None:
+    """Resolve a controller name (imports a module:Class) before anything runs."""
+    from controllers.errors import ParameterError
+    from controllers.registry import controller_parameters
+
+    if ":" in name and os.getcwd() not in sys.path:
+        sys.path.append(os.getcwd())  # like `python -m`: a user's module in the current folder
+    try:
+        controller_parameters(name)
+    except (ParameterError, TypeError, ValueError) as exc:
+        raise BadInput(f"{option} {name}: {exc}") from None
 
 
 def _out_dir(args, scenario_name: str) -> Path:
     from stewart.report import default_run_dir
 
-    if args.out:
-        return Path(args.out)
-    return default_run_dir(scenario_name, root="runs")
+    out = Path(args.out) if args.out else default_run_dir(scenario_name, root="runs")
+    if out.exists() and not args.overwrite:
+        raise BadInput(f"--out {out} already exists; choose another folder or add --overwrite")
+    if out.exists() and not out.is_dir():
+        raise BadInput(f"--out {out} exists and is not a folder; choose another path")
+    return out
 
 
-def _summarise(report_dir: Path) -> dict:
-    report = json.loads((report_dir / "report.json").read_text())
-    return report
+def _run_and_report(args, scenario, names: list[str]) -> int:
+    from stewart import runner
+    from stewart.errors import ConfigError, SimulationError
+    from stewart.scenario import check_control_period
 
+    if args.video and scenario.kind != "platform":
+        raise BadInput(f"--video needs the platform model; kind {scenario.kind!r} records no 3-D motion")
+    out = _out_dir(args, scenario.name)
+    prepared = runner.prepare(scenario)  # every model check (reachability, gains) before running
+    if scenario.kind == "platform":
+        physics_dt = float(prepared.platform.model.opt.timestep)
+        if scenario.control_dt_s is not None:
+            try:
+                check_control_period(physics_dt, scenario.control_dt_s)
+            except ConfigError as exc:
+                from stewart.errors import ScenarioError
 
-def _run_and_report(args, controllers: list[str]) -> int:
-    from stewart.runner import prepare, run_prepared, write_outcome
-
-    scenario = _load(args)
-    prepared = prepare(scenario)
-    progress = _Progress(scenario.name, not args.quiet)
-    outcome = run_prepared(prepared, controllers, progress=progress)
-    out = write_outcome(outcome, _out_dir(args, scenario.name), overwrite=args.overwrite)
-    report = _summarise(out)
-    code = EXIT_FAILED if outcome.failed else (EXIT_OK if report.get("passed") else EXIT_EXPECTATION)
-    if getattr(args, "video", False):
-        _video_after_run(out, args)
+                raise ScenarioError(f"{exc} (the model's timestep)", path=scenario.path, key="control_dt_s") from None
+        for name in names:  # build each controller once so a bad name or gain fails before any run
+            params = scenario.controller.params if name == scenario.controller.name else {}
+            runner.make_controller_for(prepared, name, params)
+    progress = _Progress(enabled=not args.quiet)
+    progress.begin(f"{scenario.name} ({', '.join(names)})")
+    try:
+        outcome = runner.run_prepared(prepared, names, progress=progress)
+    except SimulationError as exc:  # failed before a single sample was recorded
+        progress.close()
+        print(f"stewart: simulation failed: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+    progress.close()
+    out = runner.write_outcome(outcome, out, overwrite=args.overwrite)
+    report = json.loads((out / "report.json").read_text())
+    if outcome.failed or report.get("status") != "ok":
+        code = EXIT_FAILED
+    else:
+        code = EXIT_OK if report.get("passed") else EXIT_EXPECTATION
     if not args.quiet or code != EXIT_OK:
         _print_summary(report, out)
+    if args.video:
+        rendered = _render(out, args, after_run=True)
+        if rendered != EXIT_OK and code == EXIT_OK:
+            code = rendered
     return code
 
 
-def _video_after_run(out: Path, args) -> None:
+def _render(run_dir: Path, args, *, after_run: bool) -> int:
     from stewart.video import RenderError, render_run
 
+    for opt in ("fps", "width", "height"):
+        if getattr(args, opt) <= 0:
+            raise BadInput(f"--{opt} must be > 0, got {getattr(args, opt)}")
+    camera = args.camera
+    if camera is not None and camera.lstrip("-").isdigit():
+        camera = int(camera)
     try:
-        info = render_run(out, fps=args.fps, width=args.width, height=args.height, camera=args.camera)
-        print(f"video: {info.path} ({info.frames} frames)")
+        info = render_run(run_dir, fps=args.fps, width=args.width, height=args.height, camera=camera)
     except RenderError as exc:
-        print(f"stewart: video not rendered: {exc} (the report was written)", file=sys.stderr)
+        kept = " (the report was written)" if after_run else ""
+        print(f"stewart: video not rendered: {' '.join(str(exc).split())}{kept}", file=sys.stderr)
+        return EXIT_RENDER
+    print(f"video: {info.path} ({info.frames} frames, {info.width}x{info.height} at {info.fps:g} fps)")
+    return EXIT_OK
+
+
+def _fmt(value, scale=1.0, unit="", digits=3) -> str:
+    return "n/a" if value is None else f"{value * scale:.{digits}f}{unit}"
 
 
 def _print_summary(report: dict, out: Path) -> None:
-    status = report.get("status")
     print(f"report: {out / 'report.md'}")
-    print(f"status: {status}; expectations {'passed' if report.get('passed') else 'FAILED'}")
+    passed = "passed" if report.get("passed") else "FAILED"
+    print(f"scenario {report.get('scenario')}: status {report.get('status')}, expectations {passed}")
     if report.get("error"):
         print(f"error: {report['error']}")
     for run in report.get("runs", []):
-        chans = run.get("channels") or []
-        rms = [c.get("rms_error_m") for c in chans if c.get("rms_error_m") is not None]
+        rms = [c.get("rms_error_m") for c in run.get("channels") or []]
+        line = f"  {run.get('name', ''):<24} {run.get('status', ''):<7}"
+        if rms and all(r is not None for r in rms):
+            line += f" leg RMS max {_fmt(max(rms), 1e3, ' mm')}"
         pose = run.get("pose") or {}
-        line = f"  {run.get('name'):<24} {run.get('status'):<7}"
-        if rms:
-            line += f" leg RMS max {1e3 * max(rms):8.3f} mm"
         if pose.get("position_rms_m") is not None:
-            line += f"  pose RMS {1e3 * pose['position_rms_m']:7.3f} mm"
-            line += f" / {pose['orientation_rms_rad'] * 57.29577951308232:6.3f} deg"
+            line += f"  pose RMS {_fmt(pose['position_rms_m'], 1e3, ' mm')}"
+            line += f" / {_fmt(pose.get('orientation_rms_rad'), 57.29577951308232, ' deg')}"
+        line += "  ok" if run.get("passed") else "  FAILED"
         print(line)
     for e in report.get("expectations", []):
         if not e.get("passed"):
-            print(f"  expectation failed: {e['metric']} = {e['value']} > limit {e['limit']}")
+            value = "not computed" if e.get("value") is None else f"{e['value']:.6g}"
+            print(f"  expectation failed: {e['metric']} = {value} > limit {e['limit']:.6g}")
 
 
+# ----------------------------------------------------------------------------------- commands
 def cmd_run(args) -> int:
-    from stewart.scenario import load_scenario
-
-    scenario = load_scenario(args.scenario)
-    if scenario.kind == "single_channel":
-        names = list(scenario.single_channel.get("controllers", ["afsmc", "afsmc_paper", "pid", "smc"]))
-        if args.controller:
-            names = [args.controller]
+    scenario = _load(args)
+    if args.controller:
+        names = [args.controller]
+    elif scenario.kind == "single_channel":
+        names = list(scenario.single_channel.controllers)
     else:
-        names = [args.controller or scenario.controller.name]
-    return _run_and_report(args, names)
+        names = [scenario.controller.name]
+    for name in names:
+        _check_controller_name(name, "--controller")
+    return _run_and_report(args, scenario, names)
 
 
 def cmd_compare(args) -> int:
-    from stewart.scenario import load_scenario
-
-    scenario = load_scenario(args.scenario)
-    names = [n.strip() for n in (args.controllers or ",".join(scenario.compare_controllers)).split(",") if n.strip()]
-    if not names:
-        raise _CliInputError("--controllers needs at least one name, e.g. afsmc,pid,smc")
-    return _run_and_report(args, names)
+    scenario = _load(args)
+    if args.controllers is not None:
+        names = [n.strip() for n in args.controllers.split(",")]
+        if not all(names):
+            raise BadInput(f"--controllers {args.controllers!r} has an empty name; write e.g. afsmc,pid,smc")
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise BadInput(f"--controllers names {', '.join(dup)} more than once; give each once")
+    else:
+        names = list(scenario.compare_controllers)
+    for name in names:
+        _check_controller_name(name, "--controllers")
+    return _run_and_report(args, scenario, names)
 
 
 def cmd_render(args) -> int:
-    from stewart.video import RenderError, render_run
-
     run_dir = Path(args.run_dir)
-    if not (run_dir / "timeseries.npz").is_file():
-        raise _CliInputError(f"{run_dir} holds no timeseries.npz; give a run folder written by `stewart run`")
-    try:
-        info = render_run(run_dir, fps=args.fps, width=args.width, height=args.height, camera=args.camera)
-    except RenderError as exc:
-        print(f"stewart: error: {exc}", file=sys.stderr)
-        return EXIT_FAILED
-    print(f"video: {info.path} ({info.frames} frames, {info.width}x{info.height} at {info.fps} fps)")
-    return EXIT_OK
+    if not (run_dir / "report.json").is_file() or not (run_dir / "timeseries.npz").is_file():
+        raise BadInput(f"{run_dir} holds no report.json and timeseries.npz; give a folder written by `stewart run`")
+    return _render(run_dir, args, after_run=False)
 
 
 def cmd_scenarios(args) -> int:
+    from stewart.errors import ConfigError
     from stewart.scenario import load_scenario
 
-    for path in sorted(SCENARIO_DIR.glob("*.toml")):
+    folder = Path(args.dir) if args.dir else SCENARIO_DIR
+    paths = sorted(folder.glob("*.toml"))
+    if not paths:
+        print(f"no scenarios in {folder}")
+        return EXIT_OK
+    code = EXIT_OK
+    width = max(len(p.stem) for p in paths) + 2
+    for path in paths:
         try:
             s = load_scenario(path)
-            print(f"{path.stem:<28} {s.description}")
-        except Exception as exc:  # a broken bundled file must not hide the others
-            print(f"{path.stem:<28} INVALID: {exc}")
-    return EXIT_OK
+            kind = "" if s.kind == "platform" else f"[{s.kind}] "
+            print(f"{path.stem:<{width}}{kind}{s.description}")
+        except ConfigError as exc:  # a broken file must not hide the others
+            print(f"{path.stem:<{width}}INVALID: {exc}")
+            code = EXIT_BAD_INPUT
+    return code
 
 
+# ------------------------------------------------------------------------------------- parser
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="stewart", description="Hydraulic Stewart-platform simulator")
-    sub = p.add_subparsers(dest="command", required=True)
+    p = argparse.ArgumentParser(
+        prog="stewart",
+        description="Hydraulic Stewart-platform simulator (MuJoCo, Pinocchio). "
+                    "Scenario format: docs/scenarios.md.",
+        epilog="exit codes: 0 expectations hold, 1 an expectation failed, 2 bad input, "
+               "3 simulation failed (report written), 4 video not rendered (no EGL), 5 internal error",
+    )
+    sub = p.add_subparsers(dest="command", required=True, metavar="{run,compare,render,scenarios}")
+
+    def video_options(sp):
+        sp.add_argument("--fps", type=int, default=30, help="video frames per second (default 30)")
+        sp.add_argument("--width", type=int, default=640, help="video width [px], even (default 640)")
+        sp.add_argument("--height", type=int, default=480, help="video height [px], even (default 480)")
+        sp.add_argument("--camera", default=None, help="model camera name or id (default: the model's first)")
 
     def common(sp):
-        sp.add_argument("scenario", help="scenario .toml file")
-        sp.add_argument("--out", help="report folder (default: runs/<scenario>-<timestamp>)")
-        sp.add_argument("--duration", type=float, help="override duration_s [s]")
-        sp.add_argument("--seed", type=int, help="override the seed")
+        sp.add_argument("scenario", help="scenario .toml file, or the name of a bundled scenario")
+        sp.add_argument("--out", help="report folder (default: runs/<scenario>-<YYYYmmdd-HHMMSS>)")
+        sp.add_argument("--duration", type=float, metavar="S", help="override duration_s [s]")
+        sp.add_argument("--seed", type=int, metavar="N", help="override the seed")
         sp.add_argument("--overwrite", action="store_true", help="replace an existing report folder")
-        sp.add_argument("--quiet", action="store_true", help="no progress bar or summary")
-        sp.add_argument("--video", action="store_true", help="also render video.mp4 (EGL offscreen)")
-        sp.add_argument("--fps", type=int, default=30)
-        sp.add_argument("--width", type=int, default=640)
-        sp.add_argument("--height", type=int, default=480)
-        sp.add_argument("--camera", default=None)
+        sp.add_argument("--quiet", action="store_true", help="no progress bar, no summary unless it fails")
+        sp.add_argument("--video", action="store_true", help="also render video.mp4 (offscreen EGL)")
+        video_options(sp)
 
     r = sub.add_parser("run", help="run one scenario and write its report")
     common(r)
-    r.add_argument("--controller", help="afsmc, afsmc_paper, pid, smc, pff, or module:Class")
+    r.add_argument("--controller", metavar="NAME",
+                   help="afsmc, afsmc_paper, pid, smc, pff, or module:Class (default: the scenario's)")
     r.set_defaults(func=cmd_run)
-    c = sub.add_parser("compare", help="one scenario under several controllers")
+    c = sub.add_parser("compare", help="one scenario under several controllers, one report")
     common(c)
-    c.add_argument("--controllers", help="comma-separated names (default: the scenario's [compare])")
+    c.add_argument("--controllers", metavar="A,B,..",
+                   help="comma-separated names (default: the scenario's [compare] controllers)")
     c.set_defaults(func=cmd_compare)
-    v = sub.add_parser("render", help="render a video from a recorded run")
-    v.add_argument("run_dir")
-    v.add_argument("--fps", type=int, default=30)
-    v.add_argument("--width", type=int, default=640)
-    v.add_argument("--height", type=int, default=480)
-    v.add_argument("--camera", default=None)
+    v = sub.add_parser("render", help="render video.mp4 from a report folder")
+    v.add_argument("run_dir", help="a folder written by `stewart run`")
+    video_options(v)
     v.set_defaults(func=cmd_render)
-    s = sub.add_parser("scenarios", help="list the bundled scenarios")
+    s = sub.add_parser("scenarios", help="list the bundled scenarios with their descriptions")
+    s.add_argument("--dir", help=f"list another folder (default {SCENARIO_DIR})")
     s.set_defaults(func=cmd_scenarios)
     return p
 
 
 def main(argv=None) -> int:
-    from controllers import ParameterError
+    """Entry point; returns the exit code (argparse's own errors included)."""
+    try:
+        args = _parser().parse_args(argv)
+    except SystemExit as exc:  # --help (0) or a usage error (2), already printed by argparse
+        return exc.code if isinstance(exc.code, int) else EXIT_BAD_INPUT
+    from controllers.errors import ParameterError
     from stewart.errors import ConfigError
 
-    args = _parser().parse_args(argv)
     try:
         return args.func(args)
-    except (ConfigError, ParameterError, _CliInputError) as exc:
-        return _bad_input(str(exc))
+    except (ConfigError, ParameterError, BadInput) as exc:
+        print(f"stewart: error: {' '.join(str(exc).split())}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print("stewart: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
+    except Exception:  # a bug: keep the traceback for the bug report
+        traceback.print_exc()
+        print("stewart: internal error (a bug); please report it with the traceback above", file=sys.stderr)
+        return EXIT_INTERNAL
