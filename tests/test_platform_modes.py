@@ -1,0 +1,43 @@
+"""Platform modes in the co-simulation against the analytic J^T K J / M modes (hydraulics.md 2.7 #13).
+
+A soft MuJoCo loop closure (default solref 0.02 s) would put the heave mode near 4.5 Hz instead of
+~28 Hz (platform-findings.md) while leg errors look fine; this test is what catches it.
+"""
+
+import numpy as np
+import pytest
+
+from stewart.hydraulic_params import HydraulicParams
+from stewart.modal import analytic_platform_modes, free_response_frequency, simulated_platform_modes
+from stewart.platform_model import load_platform
+
+# Stribeck excess off (static = Coulomb friction) and no MuJoCo frictionloss: the analytic modes
+# are those of the oil springs, and small-signal friction would make the response nonlinear.
+PARAMS = HydraulicParams().replace(static_friction_n=HydraulicParams().coulomb_friction_n)
+
+
+def _platform(dt=None):
+    return load_platform(
+        slide_damping_n_s_per_m=PARAMS.viscous_friction_n_s_per_m, slide_frictionloss_n=0.0, timestep_s=dt
+    )
+
+
+def test_analytic_modes_match_the_reference_design():
+    # hydraulics.md 3.2: 14.0, 14.0, 28.0, 28.2, 36.4, 36.4 Hz for k_h = 1.18e7 N/m and the platform
+    # alone; ours adds the rods' mass along the legs (-1 %), hence 3 % tolerance.
+    modes = analytic_platform_modes(_platform(), PARAMS)
+    expected = np.array([14.0, 14.0, 28.0, 28.2, 36.4, 36.4])
+    assert np.allclose(np.sort(modes.frequencies_hz), np.sort(expected), rtol=0.03)
+
+
+def test_frequency_estimator_on_a_known_signal():
+    t = np.arange(0, 0.25, 5e-4)
+    y = 1e-3 + 2e-4 * t + np.exp(-4 * t) * 3e-5 * np.sin(2 * np.pi * 23.4 * t + 0.3)
+    assert free_response_frequency(t, y) == pytest.approx(23.4, rel=1e-6)
+
+
+def test_simulated_modes_match_analytic_within_5_percent():
+    # 5 %: the analytic model leaves out the barrels' and rods' rotation (~1-2 % here) and the
+    # staggered scheme's first-order error at 0.5 ms (measured: 3.5 % at 0.5 ms, 1.7 % at 0.2 ms).
+    modes, measured = simulated_platform_modes(_platform(), PARAMS, amplitude_m=1e-4)
+    assert np.all(np.abs(measured / modes.frequencies_hz - 1) < 0.05), (modes.frequencies_hz, measured)
