@@ -40,6 +40,7 @@ mid-stroke length [m]), `x_range` (half the excursion plus margin [m]), `v_range
 
 from __future__ import annotations
 
+import contextlib
 from typing import Any
 
 import numpy as np
@@ -224,7 +225,9 @@ class AFSMC(Controller):
         xi = self.basis.xi(x, v)  # (N, 25)
         phi = self.basis.phi(s)  # (N, 3)
 
-        with np.errstate(all="ignore"):  # paper mode may overflow; NaN is reported, not raised
+        # The paper mode may overflow; its NaN is reported, not raised (errstate costs ~5 us, so
+        # only there).
+        with np.errstate(all="ignore") if self.mode == "paper" else contextlib.nullcontext():
             f_learned = np.einsum("nl,nl->n", self.theta_f, xi)
             g_unit = np.einsum("nl,nl->n", self.theta_g, xi)
             h_hat = np.einsum("nk,nk->n", self.theta_h, phi)
@@ -238,7 +241,7 @@ class AFSMC(Controller):
                 bracket = bracket - self.k_s * s
             u_raw = bracket / g_hat
             # A non-finite command must reach the caller as non-finite (clip would hide inf).
-            u = np.where(np.isfinite(u_raw), np.clip(u_raw, -self.u_max, self.u_max), np.nan)
+            u = np.where(np.isfinite(u_raw), np.minimum(np.maximum(u_raw, -self.u_max), self.u_max), np.nan)
             self._est = {"f_hat": f_hat, "g_hat": g_hat, "h_hat": h_hat, "s": s}
             self._adapt(s, xi, phi, np.where(np.isfinite(u), u, 0.0))
         return u
@@ -250,14 +253,24 @@ class AFSMC(Controller):
             self.theta_g = self.theta_g + dt * self.r2 * (s * u)[:, None] * xi
             self.theta_h = self.theta_h + dt * self.r3 * s[:, None] * phi
             return
-        active = (np.abs(s) >= self.dead_zone)[:, None]  # dead zone: freeze inside |s| < dead_zone
         sig = self.sigma
-        d_f = self.r1 * (s[:, None] * xi - sig * self.theta_f)
-        d_g = self.r2 * ((s * u)[:, None] * xi - sig * (self.theta_g - self.theta_g0))
-        d_h = self.r3 * (s[:, None] * phi - sig * (self.theta_h - self._theta_h0))
+        d_f = s[:, None] * xi
+        d_g = (s * u)[:, None] * xi
+        d_h = s[:, None] * phi
+        if sig:
+            d_f = d_f - sig * self.theta_f
+            d_g = d_g - sig * (self.theta_g - self.theta_g0)
+            d_h = d_h - sig * (self.theta_h - self._theta_h0)
         # Projection onto boxes (each contains theta*), so |theta - theta*| never grows by it.
-        self.theta_f = np.where(active, np.clip(self.theta_f + dt * d_f, -self.f_max, self.f_max), self.theta_f)
-        self.theta_g = np.where(
-            active, np.clip(self.theta_g + dt * d_g, self.theta_g_min, self.theta_g_max), self.theta_g
+        # (np.minimum/np.maximum: same as np.clip, a fraction of its call overhead.)
+        th_f = np.minimum(np.maximum(self.theta_f + (dt * self.r1) * d_f, -self.f_max), self.f_max)
+        th_g = np.minimum(
+            np.maximum(self.theta_g + (dt * self.r2) * d_g, self.theta_g_min), self.theta_g_max
         )
-        self.theta_h = np.where(active, np.clip(self.theta_h + dt * d_h, -self.h_max, self.h_max), self.theta_h)
+        th_h = np.minimum(np.maximum(self.theta_h + (dt * self.r3) * d_h, -self.h_max), self.h_max)
+        if self.dead_zone > 0:  # dead zone: freeze the channels with |s| < dead_zone
+            frozen = (np.abs(s) < self.dead_zone)[:, None]
+            th_f = np.where(frozen, self.theta_f, th_f)
+            th_g = np.where(frozen, self.theta_g, th_g)
+            th_h = np.where(frozen, self.theta_h, th_h)
+        self.theta_f, self.theta_g, self.theta_h = th_f, th_g, th_h

@@ -52,8 +52,7 @@ def _check_positive(name: str, value: float) -> float:
 
 def _normalised_gaussians(z: np.ndarray, centres: np.ndarray, width: float) -> np.ndarray:
     """Normalised Gaussian memberships exp(-((z - c)/w)^2) / sum, (N,) -> (N, m)."""
-    zc = np.clip(z, -_Z_LIMIT * width, _Z_LIMIT * width)
-    logm = -(((zc[:, None] - centres[None, :]) / width) ** 2)
+    logm = -(((z[:, None] - centres[None, :]) / width) ** 2)
     logm -= logm.max(axis=1, keepdims=True)
     m = np.exp(logm)
     return m / m.sum(axis=1, keepdims=True)
@@ -142,10 +141,14 @@ class FuzzyBasis:
         return self.n_sets**2
 
     def _scaled(self, value, center: float, scale: float) -> np.ndarray:
-        z = (np.atleast_1d(np.asarray(value, dtype=float)) - center) / scale
+        x = np.atleast_1d(np.asarray(value, dtype=float))
         if self.clip:
-            z = np.clip(z, -1.0, 1.0)
-        return z
+            lim = 1.0
+        else:  # far enough out to be one-hot already; keeps ((z - c)/w)^2 finite for |x| ~ 1e308
+            lim = _Z_LIMIT * self.width
+        # Clip before dividing, so that no intermediate overflows (no floating-point warnings).
+        x = np.minimum(np.maximum(x, center - lim * scale), center + lim * scale)
+        return (x - center) / scale
 
     def xi(self, x, v) -> np.ndarray:
         """State basis xi(x, v), (N,) x (N,) -> (N, n_sets**2); rows are >= 0 and sum to 1.
@@ -159,14 +162,16 @@ class FuzzyBasis:
 
     def phi(self, s) -> np.ndarray:
         """Sliding-variable basis phi(s) = [N, Z, P] normalised, (N,) -> (N, 3)."""
-        z = np.atleast_1d(np.asarray(s, dtype=float)) / self.s_scale
-        z = np.clip(z, -_Z_LIMIT, _Z_LIMIT)
+        z = np.atleast_1d(np.asarray(s, dtype=float))
+        lim = _Z_LIMIT * self.s_scale
+        z = np.minimum(np.maximum(z, -lim), lim) / self.s_scale
         # log of 1/(1 + exp(y)) is -logaddexp(0, y): exact and overflow-free.
         log_n = -np.logaddexp(0.0, S_SLOPE * (z + S_OFFSET))
         log_z = -(z**2)
         p_arg = -S_SLOPE * (z - S_OFFSET) if self.increasing_positive_set else S_SLOPE * (z - S_OFFSET)
         log_p = -np.logaddexp(0.0, p_arg)
-        logm = np.stack([log_n, log_z, log_p], axis=1)
+        logm = np.empty((z.shape[0], 3))
+        logm[:, 0], logm[:, 1], logm[:, 2] = log_n, log_z, log_p
         logm -= logm.max(axis=1, keepdims=True)
         m = np.exp(logm)
         return m / m.sum(axis=1, keepdims=True)
