@@ -109,14 +109,14 @@ SCHEMA: dict[str, dict[str, str]] = {
         "controllers": "array of controller names (default: afsmc, afsmc_paper, pid, smc, pff)",
     },
     "expectations": {
-        "metrics_window_start_s": "metrics use t >= this [s], >= 0 and < duration_s (default 1.0)",
+        "metrics_window_start_s": "metrics use t >= this [s], >= 0 and < duration_s (default 0: the whole run)",
         "convergence_band_m": "|e| below this counts as converged [m] > 0 (default 1e-3)",
     },
 }
 
 PLATFORM_ONLY = ("physics_dt_s", "platform", "hydraulics", "nominal_hydraulics", "trajectory", "disturbances")
 DEFAULT_COMPARE = ("afsmc", "pid", "smc", "pff")
-DEFAULT_METRICS_WINDOW_START_S = 1.0
+DEFAULT_METRICS_WINDOW_START_S = 0.0
 DEFAULT_CONVERGENCE_BAND_M = 1e-3
 DEFAULT_SINGLE_CHANNEL_DT_S = 1e-4
 _NAME_RE = re.compile(r"^[A-Za-z0-9_.\-]+$")
@@ -126,6 +126,10 @@ _DISTURBANCE_KINDS = {
     "payload": (PayloadChange, "payload_changes"),
 }
 _VECTOR_FIELDS = ("force_n", "torque_n_m")
+_UNITS = {"start_s": "[s]", "duration_s": "[s]", "time_s": "[s]", "ramp_s": "[s]",
+          "supply_pressure_pa": "[Pa]", "added_mass_kg": "[kg]"}
+_POSITIVE_FIELDS = ("duration_s", "supply_pressure_pa")
+_NONNEGATIVE_FIELDS = ("start_s", "time_s", "ramp_s")
 _REQUIRED_FIELDS = {"wrench": ("start_s",), "supply": ("time_s", "supply_pressure_pa"),
                     "payload": ("time_s", "added_mass_kg")}
 
@@ -252,7 +256,9 @@ class _Reader:
     def number(self, value, key: str, *, positive=False, nonnegative=False, unit="") -> float:
         u = f" {unit}" if unit else ""
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.fail(key, f"must be a number{u}, got {_show(value)}; write e.g. {key.split('.')[-1]} = 1.0")
+            leaf = key.split(".")[-1]
+            example = f"; write e.g. {leaf} = 1.0" if "[" not in leaf else ""
+            raise self.fail(key, f"must be a number{u}, got {_show(value)}{example}")
         value = float(value)
         if not math.isfinite(value):
             raise self.fail(key, f"must be a finite number{u}, got {value!r}; give a finite value")
@@ -420,7 +426,9 @@ def _disturbances(reader: _Reader, raw: dict, duration: float, hydraulics: Hydra
                 if name in _VECTOR_FIELDS:
                     values[name] = _vector(reader, value, f"{where}.{name}", "[N]" if name == "force_n" else "[N m]")
                 else:
-                    values[name] = reader.number(value, f"{where}.{name}")
+                    values[name] = reader.number(value, f"{where}.{name}", unit=_UNITS[name],
+                                                 positive=name in _POSITIVE_FIELDS,
+                                                 nonnegative=name in _NONNEGATIVE_FIELDS)
             try:
                 obj = cls(**values)
             except (ConfigError, TypeError, ValueError) as exc:
