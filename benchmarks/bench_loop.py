@@ -18,7 +18,7 @@ import numpy as np
 
 from stewart.hydraulic_params import HydraulicParams
 from stewart.hydraulics import HydraulicLegs
-from stewart.leg_control import make_leg_controllers
+from stewart.leg_control import platform_controllers
 from stewart.platform_model import load_platform
 from stewart.simulation import equilibrium_leg_forces, simulate
 from stewart.trajectory import SumOfSines
@@ -79,7 +79,7 @@ def main(argv=None) -> None:
                             home_position=platform.home_position,
                             home_quaternion=platform.home_quaternion)
     for name in args.controllers.split(","):
-        ctrl = make_leg_controllers(name, dt, HydraulicParams(), static)
+        ctrl = platform_controllers(name, platform, dt, HydraulicParams(), static)
         xr = x + platform.retracted_length_m
         zeros = np.zeros(6)
 

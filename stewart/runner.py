@@ -20,7 +20,7 @@ import numpy as np
 
 from controllers import ParameterError
 from stewart.errors import ConfigError, ReachabilityError, ScenarioError, SimulationError
-from stewart.leg_control import make_leg_controllers
+from stewart.leg_control import platform_controllers
 from stewart.platform_model import load_platform
 from stewart.report import RunRecord, write_report
 from stewart.result import SimulationResult
@@ -107,8 +107,9 @@ def make_controller_for(prepared: Prepared, name: str, params=None):
     scenario = prepared.scenario
     control_dt = scenario.control_dt_s or float(prepared.platform.model.opt.timestep)
     try:
-        return make_leg_controllers(
-            name, control_dt, scenario.nominal_hydraulics, prepared.static_force, **dict(params or {})
+        return platform_controllers(
+            name, prepared.platform, control_dt, scenario.nominal_hydraulics, prepared.static_force,
+            **dict(params or {}),
         )
     except (ParameterError, ConfigError, TypeError) as exc:
         raise ScenarioError(str(exc), path=scenario.path, key="controller") from None
