@@ -73,9 +73,9 @@ def leg_defaults(name: str, plant: NominalPlant, mid_stroke_length_m: float, str
             "eta0": 3.6,  # [m/s^2] = lam * 0.03 m/s: 10 % of a 0.3 m/s leg speed
             "h_max": 50.0,  # [m/s^2]
             "f_max": 50.0,  # [m/s^2] residual of f: 0.4 m/s of velocity error at lam = 120
-            "r1": 50.0,  # adaptation rates: integral action on s at ~sqrt(r) rad/s, P-like
-            "r2": 30.0,  # gain r/lam < loop_gain, so no oil-column limit cycle (hold-and-kick test)
-            "r3": 50.0,
+            "r1": 150.0,  # adaptation rates: integral action on s at ~sqrt(r) rad/s, and a P-like
+            "r2": 60.0,  # gain r/lam = 1.25 1/s < loop_gain: no oil-column limit cycle (hold and kick)
+            "r3": 150.0,
         }
     if name == "pid":
         # Pole placement on the nominal lag model with the pole p chosen so that the loop gain
