@@ -128,8 +128,10 @@ def _run_and_report(args, scenario, names: list[str]) -> int:
     from stewart.errors import ConfigError, SimulationError
     from stewart.scenario import check_control_period
 
-    if args.video and scenario.kind != "platform":
-        raise BadInput(f"--video needs the platform model; kind {scenario.kind!r} records no 3-D motion")
+    if args.video:
+        if scenario.kind != "platform":
+            raise BadInput(f"--video needs the platform model; kind {scenario.kind!r} records no 3-D motion")
+        _check_video_options(args)
     out = _out_dir(args, scenario.name)
     prepared = runner.prepare(scenario)  # every model check (reachability, gains) before running
     if scenario.kind == "platform":
@@ -168,12 +170,19 @@ def _run_and_report(args, scenario, names: list[str]) -> int:
     return code
 
 
+def _check_video_options(args) -> None:
+    if args.fps <= 0:
+        raise BadInput(f"--fps must be > 0, got {args.fps}")
+    for opt in ("width", "height"):
+        value = getattr(args, opt)
+        if value <= 0 or value % 2:
+            raise BadInput(f"--{opt} must be a positive even number of pixels (H.264, yuv420p), got {value}")
+
+
 def _render(run_dir: Path, args, *, after_run: bool) -> int:
     from stewart.video import RenderError, render_run
 
-    for opt in ("fps", "width", "height"):
-        if getattr(args, opt) <= 0:
-            raise BadInput(f"--{opt} must be > 0, got {getattr(args, opt)}")
+    _check_video_options(args)
     camera = args.camera
     if camera is not None and camera.lstrip("-").isdigit():
         camera = int(camera)
