@@ -449,3 +449,41 @@ def test_control_period_against_the_model_timestep(tmp_path, capsys):
     text = HOLD.replace("physics_dt_s = 5e-4\n", "").replace("control_dt_s = 1e-3", "control_dt_s = 7e-4")
     code, _, err = run_cli(capsys, "run", scenario_file(tmp_path, text), "--out", tmp_path / "o")
     assert_bad_input(code, err, "[control_dt_s]", "multiple")
+
+
+def test_real_run_passes_and_writes_the_report(tmp_path, capsys):
+    """0.05 s of the co-simulation with generous limits: exit 0 and a report that says so."""
+    _runner_or_skip()
+    text = HOLD.replace("leg_max_error_m = 1e-2", "leg_max_error_m = 1e-2\nclosure_error_max_m = 1e-2")
+    out_dir = tmp_path / "run"
+    code, out, err = run_cli(capsys, "run", scenario_file(tmp_path, text), "--out", out_dir, "--seed", "4")
+    assert code == cli.EXIT_OK, err + out
+    report = json.loads((out_dir / "report.json").read_text())
+    assert report["passed"] is True and report["status"] == "ok" and report["seed"] == 4
+    assert report["controller"] == "pid" and len(report["expectations"]) == 2
+    assert (out_dir / "scenario.toml").read_text() == text
+    assert f"report: {out_dir / 'report.md'}" in out
+
+
+def test_real_single_channel_run(tmp_path, capsys):
+    import stewart.single_channel as sc
+
+    _runner_or_skip()
+    if not hasattr(sc, "run_single_channel_scenario"):
+        pytest.skip("stewart.single_channel.run_single_channel_scenario has not landed yet")
+    text = textwrap.dedent("""\
+        kind = "single_channel"
+        duration_s = 0.2
+        control_dt_s = 1e-4
+        [single_channel]
+        cases = ["nominal", { name = "light", gain_scale = 1.2 }]
+        controllers = ["pid"]
+        [expectations]
+        leg_max_error_m = 0.0
+        """)
+    out_dir = tmp_path / "sc"
+    code, out, err = run_cli(capsys, "run", scenario_file(tmp_path, text), "--out", out_dir)
+    assert code == cli.EXIT_EXPECTATION, err + out
+    report = json.loads((out_dir / "report.json").read_text())
+    assert [r["name"] for r in report["runs"]] == ["pid/nominal", "pid/light"]
+    assert report["control_dt_s"] == pytest.approx(1e-4)

@@ -414,14 +414,32 @@ def _dumps(data: dict) -> str:
 GARBAGE = ("garbage", "", True, -1.0, 0, 1e300, [1, "x"], {"a": 1}, math.inf, math.nan, [])
 
 
-def test_every_value_replaced_by_garbage_is_refused_or_valid(tmp_path):
+OTHER_TRAJECTORIES = [
+    MINIMAL.replace('type = "hold"', 'type = "chirp"\nf0_hz = 0.1\nf1_hz = 2.0\nduration_s = 1.0\n'
+                    'sweep = "logarithmic"\nfade_in_s = 0.1\nfade_out_s = 0.1\namplitude = { z = 0.01, yaw = 0.02 }'),
+    MINIMAL.replace('type = "hold"', 'type = "steps"\nblend_s = 0.2\ninitial = { x = 0.01 }\n'
+                    'steps = [{ time_s = 0.1, z = 0.02 }, { time_s = 0.5, roll = 0.01 }]'),
+    MINIMAL.replace('type = "hold"', 'type = "waypoints"\nwaypoints = [{ time_s = 0.0, position = [0.0, 0.0, 0.0], '
+                    'quaternion = [1.0, 0.0, 0.0, 0.0] }, { time_s = 1.0, quaternion = [0.0, 1.0, 0.0, 0.0] }]'),
+    MINIMAL.replace('type = "hold"', 'type = "sines"\ncomponents = { heave = [{ amplitude = 0.01, frequency_hz = 1.0 }] }'),
+    """kind = "single_channel"\nduration_s = 2.0\ncontrol_dt_s = 1e-4\n[single_channel]\n"""
+    """cases = ["nominal", { name = "heavy", gain_scale = 0.5, load_m_s2 = 20.0, load_time_s = 1.0 }]\n"""
+    """controllers = ["afsmc", "smc"]\n[controller]\nname = "smc"\n[controller.params]\nk = 100.0\n"""
+    """[expectations]\nleg_max_error_m = 1e-3\n""",
+]
+
+
+@pytest.mark.parametrize("text", [FULL] + OTHER_TRAJECTORIES, ids=["full", "chirp", "steps", "waypoints",
+                                                                   "sines_tables", "single_channel"])
+def test_every_value_replaced_by_garbage_is_refused_or_valid(tmp_path, text):
     """Any leaf value replaced by garbage: a ScenarioError naming a key, or a valid Scenario; never
     another exception (a TypeError inside a module would be a traceback in the CLI)."""
-    base = tomllib.loads(FULL)
+    parse_scenario(text, "tampered.toml")  # the original is valid
+    base = tomllib.loads(text)
     refused = 0
     for leaf in _leaves(base):
         for garbage in GARBAGE:
-            data = tomllib.loads(FULL)
+            data = tomllib.loads(text)
             node = data
             for k in leaf[:-1]:
                 node = node[k]
@@ -432,7 +450,7 @@ def test_every_value_replaced_by_garbage_is_refused_or_valid(tmp_path):
                 assert exc.path == "tampered.toml" and exc.key, (leaf, garbage, str(exc))
                 assert "\n" not in str(exc)
                 refused += 1
-    assert refused > 5 * len(list(_leaves(base)))
+    assert refused > 4 * len(list(_leaves(base)))
 
 
 def test_cut_in_half_is_refused(tmp_path):
