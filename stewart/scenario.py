@@ -709,7 +709,7 @@ def load_scenario(path: str | Path) -> Scenario:
         raise ScenarioError(f"{what}; give the path of a .toml scenario file (bundled ones: `stewart scenarios`)",
                             path=str(path))
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8-sig")  # a BOM from a Windows editor is fine
     except UnicodeDecodeError as exc:
         raise ScenarioError(f"is not UTF-8 text ({exc.reason} at byte {exc.start}); save it as UTF-8",
                             path=str(path)) from None

@@ -517,3 +517,20 @@ def _same_number(cell: str, value: float) -> bool:
         return math.isclose(float(cell.strip("` ")), value, rel_tol=1e-9)
     except ValueError:
         return False
+
+
+def test_utf8_bom_is_accepted(tmp_path):
+    path = tmp_path / "bom.toml"
+    path.write_bytes(b"\xef\xbb\xbf" + MINIMAL.encode())
+    assert load_scenario(path).duration_s == 1.0
+
+
+def test_scenario_error_points_at_the_named_key(tmp_path):
+    from controllers.errors import ParameterError
+    from stewart.scenario import scenario_error
+
+    s = load_scenario(write(tmp_path, FULL))
+    exc = scenario_error(s, "controller.params", ParameterError("PID.u_max must be > 0, got -1"), s.controller.params)
+    assert exc.key == "controller.params.u_max" and str(tmp_path / "s.toml") in str(exc)
+    exc = scenario_error(s, "platform", ConfigError("model does not compile\n(details)"), ("payload_mass_kg",))
+    assert exc.key == "platform" and "\n" not in str(exc)
