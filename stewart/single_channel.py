@@ -268,6 +268,62 @@ def paper_comparison(
     return out
 
 
+def _afsmc_variant(name: str, dt: float):
+    """The corrected AFSMC with one correction reverted (for the ablation table)."""
+    import dataclasses
+
+    from controllers.afsmc import AFSMC
+
+    paper = NominalPlant.paper()
+    if name == "corrected (default)":
+        return AFSMC(1, dt, paper)
+    if name == "decreasing P-set (eq. 26)":
+        ctrl = AFSMC(1, dt, paper)
+        object.__setattr__(ctrl, "basis", dataclasses.replace(ctrl.basis, increasing_positive_set=False))
+        return ctrl
+    if name == "s unscaled (s_ref = 1 m/s)":
+        return AFSMC(1, dt, paper, s_ref=1.0)
+    if name == "paper input scale (x, v ranges pi/6)":
+        return AFSMC(1, dt, paper, x_range=math.pi / 6, v_range=math.pi / 6)
+    if name == "no nominal f0 (f learned from 0)":
+        return AFSMC(1, dt, NominalPlant(a0=0.0, a1=0.0, b=paper.b))
+    if name == "no initial switching (eta0 = 0)":
+        return AFSMC(1, dt, paper, eta0=0.0)
+    if name == "no reaching term (k_s = 0)":
+        return AFSMC(1, dt, paper, k_s=0.0)
+    if name == "no projection (theta_g in [1e-9, 1e9])":
+        return AFSMC(1, dt, paper, theta_g_min=1e-9, theta_g_max=1e9)
+    if name == "paper rates and lambda1 (0.5, 0.1, 1; 5)":
+        return AFSMC(1, dt, paper, r1=0.5, r2=0.1, r3=1.0, lambda1=5.0)
+    raise ConfigError(f"unknown AFSMC variant {name!r}; valid: {', '.join(AFSMC_VARIANTS)}")
+
+
+AFSMC_VARIANTS = (
+    "corrected (default)",
+    "decreasing P-set (eq. 26)",
+    "s unscaled (s_ref = 1 m/s)",
+    "paper input scale (x, v ranges pi/6)",
+    "no nominal f0 (f learned from 0)",
+    "no initial switching (eta0 = 0)",
+    "no reaching term (k_s = 0)",
+    "no projection (theta_g in [1e-9, 1e9])",
+    "paper rates and lambda1 (0.5, 0.1, 1; 5)",
+)
+
+
+def afsmc_ablation(
+    duration_s: float = 10.0, control_dt_s: float = 1e-4, variants: tuple[str, ...] = AFSMC_VARIANTS
+) -> dict[tuple[str, str], SimulationResult]:
+    """The corrected AFSMC with each correction reverted alone, on both cases."""
+    out = {}
+    for name in variants:
+        for case in (NOMINAL, PERTURBED):
+            out[(name, case.name)] = simulate_single_channel(
+                _afsmc_variant(name, control_dt_s), case, duration_s, control_dt_s
+            )
+    return out
+
+
 def format_table(results: dict[tuple[str, str], SimulationResult], *, t_from: float = 1.5) -> str:
     """Markdown table: controller, case, status, RMS/max |e| after t_from, t_conv, TV(u)/s, sat."""
     lines = [
@@ -290,8 +346,14 @@ def main(argv=None) -> int:
     parser.add_argument("--duration", type=float, default=10.0, help="run length [s]")
     parser.add_argument("--dt", type=float, default=1e-4, help="control period [s]")
     parser.add_argument("--controllers", default=",".join(DEFAULT_CONTROLLERS))
+    parser.add_argument(
+        "--ablation", action="store_true", help="corrected AFSMC with each correction reverted alone"
+    )
     args = parser.parse_args(argv)
-    results = paper_comparison(args.duration, args.dt, tuple(args.controllers.split(",")))
+    if args.ablation:
+        results = afsmc_ablation(args.duration, args.dt)
+    else:
+        results = paper_comparison(args.duration, args.dt, tuple(args.controllers.split(",")))
     print(f"x_d = 0.2 cos(pi t) m, x(0) = [0, 0], duration {args.duration:g} s, control dt {args.dt:g} s")
     print(format_table(results))
     for (name, case), res in results.items():
