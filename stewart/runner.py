@@ -142,23 +142,44 @@ def run_prepared(prepared: Prepared, controllers: list[str], *, progress=None) -
             outcome.error = outcome.error or f"{name}: {exc}"
             if result is None:
                 raise
-        outcome.runs.append(RunRecord(name=name, controller=name, case=None, result=result, params=dict(params)))
+        outcome.runs.append(RunRecord(name=run_name(name), controller=name, case=None, result=result, params=dict(params)))
     return outcome
 
 
+def run_name(controller: str) -> str:
+    """A report-safe run name for a controller name ('pkg.mod:Class' -> 'pkg.mod.Class')."""
+    return controller.replace(":", ".").replace("/", ".")
+
+
 def _run_single_channel(prepared: Prepared, controllers: list[str], progress) -> Outcome:
-    from stewart.single_channel import run_single_channel_scenario
+    """The paper's eq. 23/24 channel: every controller on every case of the scenario."""
+    from controllers import NominalPlant, make_controller
+    from stewart.single_channel import simulate_single_channel
 
     scenario = prepared.scenario
+    dt = scenario.control_dt_s or 1e-4
     outcome = Outcome(prepared=prepared)
-    for name, case, params, result in run_single_channel_scenario(scenario, controllers):
-        if result.status == "failed" and name == controllers[0] and outcome.error is None:
-            outcome.error = f"{name}/{case}: {result.error}"
-        outcome.runs.append(
-            RunRecord(name=f"{name}/{case}", controller=name, case=case, result=result, params=params)
-        )
-    # The primary (first) run decides the status; other failures are reported per run.
-    outcome.failed = outcome.runs[0].result.status == "failed"
+    total = len(controllers) * len(scenario.single_channel.cases)
+    done = 0
+    for name in controllers:
+        params = dict(scenario.controller.params) if name == scenario.controller.name else {}
+        for case in scenario.single_channel.cases:
+            try:
+                ctrl = make_controller(name, 1, dt, plant=NominalPlant.paper(), **params)
+            except (ParameterError, ConfigError, TypeError) as exc:
+                raise ScenarioError(str(exc), path=scenario.path, key="controller.params") from None
+            result = simulate_single_channel(ctrl, case, scenario.duration_s, dt)
+            outcome.runs.append(
+                RunRecord(name=f"{run_name(name)}/{case.name}", controller=name, case=case.name,
+                          result=result, params=params)
+            )
+            done += 1
+            if progress is not None:
+                progress(done, total)
+    primary = outcome.runs[0].result
+    outcome.failed = primary.status == "failed"
+    if outcome.failed:
+        outcome.error = f"{outcome.runs[0].name}: {primary.error}"
     return outcome
 
 

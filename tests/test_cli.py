@@ -416,8 +416,6 @@ def _runner_or_skip():
         pytest.skip(f"stewart.runner does not import yet: {exc}")
 
 
-@pytest.mark.xfail(strict=True, reason="stewart.runner names the run after the controller and the report "
-                   "refuses ':' in run names; remove this marker once runner sanitises 'module:Class'")
 def test_user_controller_real_run(tmp_path, capsys, user_module):
     """0.05 s of the real co-simulation under a user's controller; a zero limit must fail (exit 1)."""
     _runner_or_skip()
