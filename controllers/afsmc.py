@@ -81,7 +81,7 @@ CORRECTED_DEFAULTS: dict[str, Any] = {
     "v_range": 0.8,  # [m/s] 0.2 pi = 0.63 m/s peak + 27 %
     "width": 0.5,  # [-] Gaussian width in universe units (paper pi/12 over pi/6)
     # [m/s] s-scale: h_hat steps from its Z value to +-eta0 around |s| ~ 2.2 s_ref. Too thin a
-    # layer makes the sampled relay chatter (s_ref = 0.02 with k_s = 0: 80 mm, measured); 0.1 keeps
+    # layer makes the sampled relay chatter (s_ref = 0.02: 33 mm RMS perturbed, measured); 0.1 keeps
     # |s| <~ 0.2 m/s during reaching while adaptation does the fine tracking inside the Z-set.
     "s_ref": 0.1,
     "eta0": 3000.0,  # [m/s^2] initial switching amplitude, sized for the perturbed case
@@ -138,7 +138,9 @@ class AFSMC(Controller):
         own = "AFSMC"
         self.mode = check_choice(own, "mode", mode, MODES)
         self.name = "afsmc" if self.mode == "corrected" else "afsmc_paper"
-        given = {k: v for k, v in locals().items() if k in CORRECTED_DEFAULTS or k in PAPER_DEFAULTS}
+        given = {
+            k: v for k, v in locals().items() if k in CORRECTED_DEFAULTS or k in PAPER_DEFAULTS
+        }
         given = {k: v for k, v in given.items() if v is not None}
         defaults = CORRECTED_DEFAULTS if self.mode == "corrected" else PAPER_DEFAULTS
         foreign = sorted(set(given) - set(defaults))
@@ -164,19 +166,29 @@ class AFSMC(Controller):
             self.basis = FuzzyBasis.paper()
         else:
             self.x_center = check_real(own, "x_center", p["x_center"], unit="[m]")
-            self.x_range = check_real(own, "x_range", p["x_range"], lo=0.0, lo_open=True, unit="[m]")
-            self.v_range = check_real(own, "v_range", p["v_range"], lo=0.0, lo_open=True, unit="[m/s]")
+            self.x_range = check_real(
+                own, "x_range", p["x_range"], lo=0.0, lo_open=True, unit="[m]"
+            )
+            self.v_range = check_real(
+                own, "v_range", p["v_range"], lo=0.0, lo_open=True, unit="[m/s]"
+            )
             self.width = check_real(own, "width", p["width"], lo=0.0, lo_open=True)
             self.s_ref = check_real(own, "s_ref", p["s_ref"], lo=0.0, lo_open=True, unit="[m/s]")
             self.h_max = check_real(own, "h_max", p["h_max"], lo=0.0, lo_open=True, unit="[m/s^2]")
             self.eta0 = check_real(own, "eta0", p["eta0"], lo=0.0, hi=self.h_max, unit="[m/s^2]")
             self.f_max = check_real(own, "f_max", p["f_max"], lo=0.0, unit="[m/s^2]")
-            self.theta_g_min = check_real(own, "theta_g_min", p["theta_g_min"], lo=0.0, lo_open=True)
+            self.theta_g_min = check_real(
+                own, "theta_g_min", p["theta_g_min"], lo=0.0, lo_open=True
+            )
             self.theta_g_max = check_real(
-                own, "theta_g_max", p["theta_g_max"], lo=self.theta_g_min, unit=f"(>= theta_g_min)"
+                own, "theta_g_max", p["theta_g_max"], lo=self.theta_g_min, unit="(>= theta_g_min)"
             )
             self.theta_g0 = check_real(
-                own, "theta_g0", p["theta_g0"], lo=self.theta_g_min, hi=self.theta_g_max,
+                own,
+                "theta_g0",
+                p["theta_g0"],
+                lo=self.theta_g_min,
+                hi=self.theta_g_max,
                 unit="(within [theta_g_min, theta_g_max])",
             )
             self.k_s = check_real(own, "k_s", p["k_s"], lo=0.0, unit="[1/s]")
@@ -241,7 +253,9 @@ class AFSMC(Controller):
                 bracket = bracket - self.k_s * s
             u_raw = bracket / g_hat
             # A non-finite command must reach the caller as non-finite (clip would hide inf).
-            u = np.where(np.isfinite(u_raw), np.minimum(np.maximum(u_raw, -self.u_max), self.u_max), np.nan)
+            u = np.where(
+                np.isfinite(u_raw), np.minimum(np.maximum(u_raw, -self.u_max), self.u_max), np.nan
+            )
             self._est = {"f_hat": f_hat, "g_hat": g_hat, "h_hat": h_hat, "s": s}
             self._adapt(s, xi, phi, np.where(np.isfinite(u), u, 0.0))
         return u

@@ -79,8 +79,10 @@ class PFF(Controller):
         self.plant = plant
         self.u_max = check_real(own, "u_max", u_max, lo=0.0, lo_open=True)
         self.damping = check_real(own, "damping", damping, lo=0.0, hi=1.0, lo_open=True)
-        self.kp = damping_rule_kp(plant, self.damping) if kp is None else check_real(
-            own, "kp", kp, lo=0.0, unit="[1/m]"
+        self.kp = (
+            damping_rule_kp(plant, self.damping)
+            if kp is None
+            else check_real(own, "kp", kp, lo=0.0, unit="[1/m]")
         )
         self.feedforward = check_choice(own, "feedforward", feedforward, ("full", "static", "none"))
         self.pressure_gain = check_real(own, "pressure_gain", pressure_gain, lo=0.0, unit="[1/N]")

@@ -82,9 +82,13 @@ class FuzzyBasis:
 
     def __post_init__(self):
         if len(self.centres) < 2 or not all(math.isfinite(c) for c in self.centres):
-            raise ParameterError(f"FuzzyBasis.centres must be >= 2 finite values, got {self.centres!r}")
+            raise ParameterError(
+                f"FuzzyBasis.centres must be >= 2 finite values, got {self.centres!r}"
+            )
         if any(b <= a for a, b in zip(self.centres, self.centres[1:])):
-            raise ParameterError(f"FuzzyBasis.centres must be strictly increasing, got {self.centres!r}")
+            raise ParameterError(
+                f"FuzzyBasis.centres must be strictly increasing, got {self.centres!r}"
+            )
         _check_positive("width", self.width)
         _check_positive("x_scale", self.x_scale)
         _check_positive("v_scale", self.v_scale)
@@ -94,7 +98,7 @@ class FuzzyBasis:
         object.__setattr__(self, "_c", np.asarray(self.centres, dtype=float))
 
     @classmethod
-    def paper(cls) -> "FuzzyBasis":
+    def paper(cls) -> FuzzyBasis:
         """eq. 25/26 as printed: raw x [m], v [m/s] and s [m/s], no clipping, decreasing P-set."""
         return cls(
             centres=PAPER_CENTRES,
@@ -115,7 +119,7 @@ class FuzzyBasis:
         v_range: float = 0.8,
         s_ref: float = 1.0,
         width: float = 0.5,
-    ) -> "FuzzyBasis":
+    ) -> FuzzyBasis:
         """Inputs scaled to [-1, 1] by x_range [m], v_range [m/s] and clipped; s scaled by s_ref [m/s].
 
         width 0.5 is the paper's pi/12 relative to its centre spacing pi/12 ... pi/6 (i.e. pi/12
@@ -156,7 +160,9 @@ class FuzzyBasis:
         The product basis is separable: xi_{ij} = (mu_i / sum mu)(nu_j / sum nu), which equals eq. 16
         because sum_ij mu_i nu_j = (sum mu)(sum nu).
         """
-        mx = _normalised_gaussians(self._scaled(x, self.x_center, self.x_scale), self._c, self.width)
+        mx = _normalised_gaussians(
+            self._scaled(x, self.x_center, self.x_scale), self._c, self.width
+        )
         mv = _normalised_gaussians(self._scaled(v, 0.0, self.v_scale), self._c, self.width)
         return (mx[:, :, None] * mv[:, None, :]).reshape(mx.shape[0], -1)
 
@@ -168,7 +174,9 @@ class FuzzyBasis:
         # log of 1/(1 + exp(y)) is -logaddexp(0, y): exact and overflow-free.
         log_n = -np.logaddexp(0.0, S_SLOPE * (z + S_OFFSET))
         log_z = -(z**2)
-        p_arg = -S_SLOPE * (z - S_OFFSET) if self.increasing_positive_set else S_SLOPE * (z - S_OFFSET)
+        p_arg = (
+            -S_SLOPE * (z - S_OFFSET) if self.increasing_positive_set else S_SLOPE * (z - S_OFFSET)
+        )
         log_p = -np.logaddexp(0.0, p_arg)
         logm = np.empty((z.shape[0], 3))
         logm[:, 0], logm[:, 1], logm[:, 2] = log_n, log_z, log_p

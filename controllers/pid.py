@@ -7,8 +7,8 @@ AFSMC/SMC use e = x - x_ref, the command is the same physical thing).
     D = v_ref - v   (derivative="error": the reference derivative is analytic, no kick)
     D = -v          (derivative="measurement": the reference is not differentiated)
 
-D uses the measured velocity v (the controller receives it), low-passed with tau_d; both filters
-and the integrator are discretised exactly for a held input at dt.
+D uses the measured velocity v (the controller receives it), low-passed with tau_d; the filter is
+discretised exactly for a held input at dt, the integrator by forward Euler (exact for a held e).
 
 Tuning rule (pole placement on the nominal x'' = -a0 x - a1 x' + b u, afsmc.md 4.1): the closed
 loop with derivative on the error has s^3 + (a1 + b Kd) s^2 + (a0 + b Kp) s + b Ki.
@@ -91,23 +91,29 @@ class PID(Controller):
             raise ParameterError(f"PID.plant must be a NominalPlant or None, got {plant!r}")
         self.plant = plant
         self.u_max = check_real(own, "u_max", u_max, lo=0.0, lo_open=True)
-        self.pole = default_pole(plant) if pole is None else check_real(
-            own, "pole", pole, lo=0.0, lo_open=True, unit="[rad/s]"
+        self.pole = (
+            default_pole(plant)
+            if pole is None
+            else check_real(own, "pole", pole, lo=0.0, lo_open=True, unit="[rad/s]")
         )
         rule = pole_placement_gains(plant, self.pole)
         self.kp = rule[0] if kp is None else check_real(own, "kp", kp, lo=0.0, unit="[1/m]")
         self.ki = rule[1] if ki is None else check_real(own, "ki", ki, lo=0.0, unit="[1/(m s)]")
         self.kd = rule[2] if kd is None else check_real(own, "kd", kd, lo=0.0, unit="[s/m]")
         self.derivative = check_choice(own, "derivative", derivative, ("error", "measurement"))
-        self.tau_d = 1.0 / (10.0 * self.pole) if tau_d is None else check_real(
-            own, "tau_d", tau_d, lo=0.0, unit="[s]"
+        self.tau_d = (
+            1.0 / (10.0 * self.pole)
+            if tau_d is None
+            else check_real(own, "tau_d", tau_d, lo=0.0, unit="[s]")
         )
         if tracking_time is None:
             ti = self.kp / self.ki if self.ki > 0 else math.inf
             td = self.kd / self.kp if self.kp > 0 else 0.0
             tracking_time = math.sqrt(ti * td) if (td > 0 and math.isfinite(ti)) else ti
             tracking_time = tracking_time if math.isfinite(tracking_time) else 1.0
-        self.tracking_time = check_real(own, "tracking_time", tracking_time, lo=0.0, lo_open=True, unit="[s]")
+        self.tracking_time = check_real(
+            own, "tracking_time", tracking_time, lo=0.0, lo_open=True, unit="[s]"
+        )
         self.feedforward = check_bool(own, "feedforward", feedforward)
         # Exact ZOH factors of the first-order filters.
         self._alpha_d = 1.0 if self.tau_d == 0 else -math.expm1(-self.dt / self.tau_d)

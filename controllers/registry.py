@@ -68,7 +68,9 @@ def check_bool(owner: str, name: str, value: Any) -> bool:
 
 def check_choice(owner: str, name: str, value: Any, choices: tuple[str, ...]) -> str:
     if value not in choices:
-        raise ParameterError(f"{owner}.{name} must be one of {', '.join(map(repr, choices))}, got {value!r}")
+        raise ParameterError(
+            f"{owner}.{name} must be one of {', '.join(map(repr, choices))}, got {value!r}"
+        )
     return value
 
 
@@ -93,14 +95,20 @@ def _builtin(name: str) -> tuple[type, dict[str, Any]]:
 def _import_user_class(spec: str) -> type:
     module_name, _, class_name = spec.partition(":")
     if not module_name or not class_name:
-        raise ParameterError(f"controller {spec!r}: use 'module:Class' (e.g. 'mypkg.ctrl:MyController')")
+        raise ParameterError(
+            f"controller {spec!r}: use 'module:Class' (e.g. 'mypkg.ctrl:MyController')"
+        )
     try:
         module = importlib.import_module(module_name)
     except ImportError as exc:
-        raise ParameterError(f"controller {spec!r}: cannot import module {module_name!r} ({exc})") from exc
+        raise ParameterError(
+            f"controller {spec!r}: cannot import module {module_name!r} ({exc})"
+        ) from exc
     cls = getattr(module, class_name, None)
     if cls is None:
-        raise ParameterError(f"controller {spec!r}: module {module_name!r} has no attribute {class_name!r}")
+        raise ParameterError(
+            f"controller {spec!r}: module {module_name!r} has no attribute {class_name!r}"
+        )
     if not inspect.isclass(cls):
         raise ParameterError(f"controller {spec!r}: {class_name!r} is not a class")
     missing = [m for m in ("reset", "update", "estimates") if not callable(getattr(cls, m, None))]
@@ -168,7 +176,9 @@ def make_controller(name: str, n_channels: int, dt: float, plant=None, **params)
     if "plant" in _signature_parameters(cls):
         kwargs["plant"] = plant
     elif plant is not None:
-        raise ParameterError(f"controller {name!r} takes no nominal plant, but plant={plant!r} was given")
+        raise ParameterError(
+            f"controller {name!r} takes no nominal plant, but plant={plant!r} was given"
+        )
     try:
         return cls(n_channels, dt, **kwargs)
     except TypeError as exc:  # user classes with unusual signatures

@@ -69,5 +69,7 @@ class SMC(Controller):
         s = self.lambda1 * (x - x_ref) + e_dot
         self._s = s
         f0 = -self.plant.a0 * x - self.plant.a1 * v
-        u = (-f0 + a_ref - self.lambda1 * e_dot - self.k * np.clip(s / self.phi, -1.0, 1.0)) / self.plant.b
+        u = (
+            -f0 + a_ref - self.lambda1 * e_dot - self.k * np.clip(s / self.phi, -1.0, 1.0)
+        ) / self.plant.b
         return np.clip(u, -self.u_max, self.u_max)

@@ -73,7 +73,9 @@ class SingleChannelCase:
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name:
-            raise ConfigError(f"SingleChannelCase.name must be a non-empty string, got {self.name!r}")
+            raise ConfigError(
+                f"SingleChannelCase.name must be a non-empty string, got {self.name!r}"
+            )
         _finite("SingleChannelCase", "gain_scale", self.gain_scale, lo=0.0, lo_open=True)
         _finite("SingleChannelCase", "stiffness_scale", self.stiffness_scale, lo=0.0)
         _finite("SingleChannelCase", "damping_scale", self.damping_scale, lo=0.0)
@@ -91,7 +93,12 @@ class SingleChannelCase:
 NOMINAL = SingleChannelCase("nominal")
 # Perturbation of the project brief (afsmc.md 4.1): b x0.7, a0 x1.3, a1 x1.5, +50 m/s^2 at 3 s.
 PERTURBED = SingleChannelCase(
-    "perturbed", gain_scale=0.7, stiffness_scale=1.3, damping_scale=1.5, load_m_s2=50.0, load_time_s=3.0
+    "perturbed",
+    gain_scale=0.7,
+    stiffness_scale=1.3,
+    damping_scale=1.5,
+    load_m_s2=50.0,
+    load_time_s=3.0,
 )
 CASES = {c.name: c for c in (NOMINAL, PERTURBED)}
 
@@ -137,21 +144,27 @@ def simulate_single_channel(
     Returns a one-channel SimulationResult (status "failed" with the rows so far on divergence).
     """
     if not isinstance(case, SingleChannelCase):
-        raise ConfigError(f"case must be a SingleChannelCase, got {case!r}; presets: {', '.join(CASES)}")
+        raise ConfigError(
+            f"case must be a SingleChannelCase, got {case!r}; presets: {', '.join(CASES)}"
+        )
     duration_s = _finite("simulate_single_channel", "duration_s", duration_s, lo=0.0, lo_open=True)
     dt = _finite("simulate_single_channel", "control_dt_s", control_dt_s, lo=0.0, lo_open=True)
-    divergence_m = _finite("simulate_single_channel", "divergence_m", divergence_m, lo=0.0, lo_open=True)
+    divergence_m = _finite(
+        "simulate_single_channel", "divergence_m", divergence_m, lo=0.0, lo_open=True
+    )
     nominal = NominalPlant.paper() if nominal is None else nominal
     if isinstance(controller, str):
         controller = make_controller(controller, 1, dt, plant=nominal)
     if controller.n_channels != 1:
-        raise ConfigError(f"the single channel needs a 1-channel controller, got {controller.n_channels}")
+        raise ConfigError(
+            f"the single channel needs a 1-channel controller, got {controller.n_channels}"
+        )
     if not math.isclose(controller.dt, dt, rel_tol=1e-12):
         raise ConfigError(f"controller.dt = {controller.dt} s differs from control_dt_s = {dt} s")
 
     plant = SingleChannelPlant(case.true_plant(nominal), dt)
-    n = int(round(duration_s / dt))
-    k_load = int(round(case.load_time_s / dt))  # load on from this sample (aligned: t = k_load dt)
+    n = round(duration_s / dt)
+    k_load = round(case.load_time_s / dt)  # load on from this sample (aligned: t = k_load dt)
     t = np.arange(n) * dt
     ref, ref_vel, ref_acc = reference(t)
     pos = np.zeros(n)
@@ -184,7 +197,7 @@ def simulate_single_channel(
             estimates[key][k] = val[0]
         d = case.load_m_s2 if k >= k_load else 0.0
         z = ad @ z + bd[:, 0] * uk + bd[:, 1] * d
-    col = lambda a: a[:rows, None]  # noqa: E731  (N, 1) one channel
+    col = lambda a: a[:rows, None]
     return SimulationResult(
         t=t[:rows],
         ref=col(ref),
@@ -279,7 +292,9 @@ def _afsmc_variant(name: str, dt: float):
         return AFSMC(1, dt, paper)
     if name == "decreasing P-set (eq. 26)":
         ctrl = AFSMC(1, dt, paper)
-        object.__setattr__(ctrl, "basis", dataclasses.replace(ctrl.basis, increasing_positive_set=False))
+        object.__setattr__(
+            ctrl, "basis", dataclasses.replace(ctrl.basis, increasing_positive_set=False)
+        )
         return ctrl
     if name == "s unscaled (s_ref = 1 m/s)":
         return AFSMC(1, dt, paper, s_ref=1.0)
@@ -327,13 +342,19 @@ def afsmc_ablation(
 def format_table(results: dict[tuple[str, str], SimulationResult], *, t_from: float = 1.5) -> str:
     """Markdown table: controller, case, status, RMS/max |e| after t_from, t_conv, TV(u)/s, sat."""
     lines = [
-        f"| controller | case | status | RMS e (t>={t_from:g} s) [mm] | max abs e (t>={t_from:g} s) [mm] "
-        "| t_conv (abs e<1 mm) [s] | TV(u) per s [1/s] | saturated [%] |",
+        (
+            f"| controller | case | status | RMS e (t>={t_from:g} s) [mm] | max abs e (t>={t_from:g} s) [mm] "
+            "| t_conv (abs e<1 mm) [s] | TV(u) per s [1/s] | saturated [%] |"
+        ),
         "|---|---|---|---|---|---|---|---|",
     ]
     for (name, case), res in results.items():
         m = channel_metrics(res, t_from=t_from)
-        status = res.status if res.status == "ok" else f"failed at t = {res.t[-1] if len(res.t) else 0:.4f} s"
+        status = (
+            res.status
+            if res.status == "ok"
+            else f"failed at t = {res.t[-1] if len(res.t) else 0:.4f} s"
+        )
         lines.append(
             f"| {name} | {case} | {status} | {m.rms_m * 1e3:.4g} | {m.max_m * 1e3:.4g} | "
             f"{m.t_conv_s:.3f} | {m.tv_rate:.4g} | {m.sat_fraction * 100:.3g} |"
@@ -347,14 +368,18 @@ def main(argv=None) -> int:
     parser.add_argument("--dt", type=float, default=1e-4, help="control period [s]")
     parser.add_argument("--controllers", default=",".join(DEFAULT_CONTROLLERS))
     parser.add_argument(
-        "--ablation", action="store_true", help="corrected AFSMC with each correction reverted alone"
+        "--ablation",
+        action="store_true",
+        help="corrected AFSMC with each correction reverted alone",
     )
     args = parser.parse_args(argv)
     if args.ablation:
         results = afsmc_ablation(args.duration, args.dt)
     else:
         results = paper_comparison(args.duration, args.dt, tuple(args.controllers.split(",")))
-    print(f"x_d = 0.2 cos(pi t) m, x(0) = [0, 0], duration {args.duration:g} s, control dt {args.dt:g} s")
+    print(
+        f"x_d = 0.2 cos(pi t) m, x(0) = [0, 0], duration {args.duration:g} s, control dt {args.dt:g} s"
+    )
     print(format_table(results))
     for (name, case), res in results.items():
         if res.status != "ok":

@@ -6,7 +6,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from controllers import AFSMC, PID, NominalPlant
-from stewart.single_channel import NOMINAL, PERTURBED, SingleChannelPlant, reference, simulate_single_channel
+from stewart.single_channel import (
+    NOMINAL,
+    PERTURBED,
+    SingleChannelPlant,
+    reference,
+    simulate_single_channel,
+)
 
 PLANT = NominalPlant.paper()
 DT = 1e-4  # 10 kHz, the paper-scenario control period
@@ -47,7 +53,7 @@ def _lyapunov_run(ctrl: AFSMC, duration=1.0, flip_f_sign=False):
     theta over a sample. That is the tolerance; a wrong sign in a law adds an O(dt) term instead.
     """
     plant = SingleChannelPlant(PLANT, ctrl.dt)
-    n = int(round(duration / ctrl.dt))
+    n = round(duration / ctrl.dt)
     t = np.arange(n) * ctrl.dt
     xr, vr, ar = reference(t)
     th_h_star = np.array([-ctrl.eta0, 0.0, ctrl.eta0])
@@ -69,14 +75,23 @@ def _lyapunov_run(ctrl: AFSMC, duration=1.0, flip_f_sign=False):
             + 0.5 * w[1] * np.sum((th_before[1] - 1.0) ** 2)
             + 0.5 * w[2] * np.sum((th_before[2] - th_h_star) ** 2)
         )
-        thetas.append([np.sum((a - b) ** 2) for a, b in zip((ctrl.theta_f, ctrl.theta_g, ctrl.theta_h), th_before)])
+        thetas.append(
+            [
+                np.sum((a - b) ** 2)
+                for a, b in zip((ctrl.theta_f, ctrl.theta_g, ctrl.theta_h), th_before)
+            ]
+        )
         s_list.append(s)
         sdot_list.append(sdot)
         z = plant.step(z, u, 0.0)
     V, s, sdot = np.array(V), np.array(s_list), np.array(sdot_list)
     dth = np.array(thetas)  # (n, 3) squared parameter steps
     ds = np.diff(s)
-    R = np.abs(s[:-1]) * np.abs(ds - ctrl.dt * sdot[:-1]) + 0.5 * ds**2 + 0.5 * (dth[:-1] @ np.array(w))
+    R = (
+        np.abs(s[:-1]) * np.abs(ds - ctrl.dt * sdot[:-1])
+        + 0.5 * ds**2
+        + 0.5 * (dth[:-1] @ np.array(w))
+    )
     return V, R
 
 
@@ -89,7 +104,7 @@ def test_lyapunov_function_does_not_increase_exact_plant():
     # R is large only while reaching (|s| ~ 4 m/s: one Euler step moves theta_h by r3 |s| dt ~ eta0,
     # and V rises by 0.3 once, at sample 3). From 1 ms on, the increases of V add up to < 0.1 % of V
     # (measured 0.026 %; halving dt halves it, as an O(dt^2)-per-step remainder should).
-    k0 = int(round(1e-3 / DT))
+    k0 = round(1e-3 / DT)
     assert np.clip(dV[k0:], 0, None).sum() < 1e-3 * V[k0]
     # V falls overall (s -> 0; the parameter error left from the reaching phase stays: no excitation).
     assert V[-1] < 0.5 * V[0]
@@ -145,7 +160,9 @@ def test_paper_mode_fails_cleanly(case):
 def test_paper_mode_uses_the_printed_parameters():
     ctrl = AFSMC(1, DT, PLANT, mode="paper")
     assert (ctrl.lambda1, ctrl.r1, ctrl.r2, ctrl.r3) == (5.0, 0.5, 0.1, 1.0)
-    assert np.all(ctrl.theta_f == 0.1) and np.all(ctrl.theta_g == 0.1) and np.all(ctrl.theta_h == 0.1)
+    assert (
+        np.all(ctrl.theta_f == 0.1) and np.all(ctrl.theta_g == 0.1) and np.all(ctrl.theta_h == 0.1)
+    )
     # First command by hand: every theta = 0.1 and each basis sums to 1, so f_hat = g_hat = h_hat = 0.1
     # and u = (-0.1 + a_ref - 0 - 0.1)/0.1 = -21.7, clipped to -1.
     u = ctrl.update(0.0, 0.2, 0.0, -0.2 * np.pi**2, 0.0, 0.0)
@@ -173,5 +190,5 @@ def test_channels_are_independent():
     singles = [AFSMC(1, DT, PLANT) for _ in range(3)]
     for row in data:
         u3 = multi.update(0.0, *row.T)
-        u1 = [c.update(0.0, *row[k]) [0] for k, c in enumerate(singles)]
+        u1 = [c.update(0.0, *row[k])[0] for k, c in enumerate(singles)]
         np.testing.assert_allclose(u3, u1, rtol=1e-13, atol=1e-18)

@@ -36,8 +36,12 @@ def test_pole_placement_places_the_poles(plant, pole):
     numpy: a triple pole at -p when 3p >= a1, else -p, -p, -(a1 - 2p) with Kd = 0."""
     kp, ki, kd = pole_placement_gains(plant, pole)
     assert kp >= 0 and ki > 0 and kd >= 0
-    roots = np.sort(np.roots([1.0, plant.a1 + plant.b * kd, plant.a0 + plant.b * kp, plant.b * ki]).real)
-    expected = [-pole] * 3 if 3 * pole >= plant.a1 else sorted([-pole, -pole, -(plant.a1 - 2 * pole)])
+    roots = np.sort(
+        np.roots([1.0, plant.a1 + plant.b * kd, plant.a0 + plant.b * kp, plant.b * ki]).real
+    )
+    expected = (
+        [-pole] * 3 if 3 * pole >= plant.a1 else sorted([-pole, -pole, -(plant.a1 - 2 * pole)])
+    )
     # A double/triple root is ill-conditioned: relative error ~ eps^(1/3) ~ 6e-6.
     np.testing.assert_allclose(roots, expected, rtol=1e-4)
 
@@ -125,7 +129,11 @@ def test_pff_pressure_feedback_is_high_passed():
 # ------------------------------------------------------------------------------------ registry
 def test_registry_builds_every_name():
     for name in CONTROLLER_NAMES:
-        ctrl = make_controller(name, 6, 5e-4, plant=LEG) if name != "afsmc_paper" else make_controller(name, 6, 5e-4)
+        ctrl = (
+            make_controller(name, 6, 5e-4, plant=LEG)
+            if name != "afsmc_paper"
+            else make_controller(name, 6, 5e-4)
+        )
         u = ctrl.update(0.0, *np.zeros((5, 6)))
         assert u.shape == (6,) and np.all(np.isfinite(u))
         defaults = controller_parameters(name)
@@ -204,8 +212,16 @@ def _numeric_defaults(name):
 
 
 NUMERIC = [(name, p) for name in CONTROLLER_NAMES for p in _numeric_defaults(name)]
-OPTIONAL_NUMERIC = [("pid", "pole"), ("pid", "kp"), ("pid", "ki"), ("pid", "kd"), ("pid", "tau_d"),
-                    ("pid", "tracking_time"), ("smc", "phi"), ("pff", "kp")]
+OPTIONAL_NUMERIC = [
+    ("pid", "pole"),
+    ("pid", "kp"),
+    ("pid", "ki"),
+    ("pid", "kd"),
+    ("pid", "tau_d"),
+    ("pid", "tracking_time"),
+    ("smc", "phi"),
+    ("pff", "kp"),
+]
 
 
 @pytest.mark.parametrize("name, param", NUMERIC + OPTIONAL_NUMERIC)
@@ -217,13 +233,32 @@ def test_non_finite_parameters_are_rejected_by_name(name, param, bad):
 
 # Values outside each parameter's documented range.
 OUT_OF_RANGE = [
-    ("afsmc", "lambda1", 0.0), ("afsmc", "r1", -1.0), ("afsmc", "x_range", 0.0), ("afsmc", "v_range", -0.1),
-    ("afsmc", "s_ref", 0.0), ("afsmc", "theta_g_min", 0.0), ("afsmc", "theta_g_max", 0.1),
-    ("afsmc", "theta_g0", 5.0), ("afsmc", "eta0", 2e4), ("afsmc", "sigma", -1.0), ("afsmc", "dead_zone", -1e-3),
-    ("afsmc", "u_max", 0.0), ("afsmc", "k_s", -1.0), ("afsmc_paper", "lambda1", -5.0), ("afsmc_paper", "r2", -0.1),
-    ("pid", "pole", -1.0), ("pid", "kp", -1.0), ("pid", "tau_d", -1e-3), ("pid", "tracking_time", 0.0),
-    ("smc", "k", -1.0), ("smc", "phi", 0.0), ("smc", "lambda1", 0.0),
-    ("pff", "damping", 1.5), ("pff", "hp_tau", 0.0), ("pff", "area_cap", -1e-3), ("pff", "pressure_gain", -1.0),
+    ("afsmc", "lambda1", 0.0),
+    ("afsmc", "r1", -1.0),
+    ("afsmc", "x_range", 0.0),
+    ("afsmc", "v_range", -0.1),
+    ("afsmc", "s_ref", 0.0),
+    ("afsmc", "theta_g_min", 0.0),
+    ("afsmc", "theta_g_max", 0.1),
+    ("afsmc", "theta_g0", 5.0),
+    ("afsmc", "eta0", 2e4),
+    ("afsmc", "sigma", -1.0),
+    ("afsmc", "dead_zone", -1e-3),
+    ("afsmc", "u_max", 0.0),
+    ("afsmc", "k_s", -1.0),
+    ("afsmc_paper", "lambda1", -5.0),
+    ("afsmc_paper", "r2", -0.1),
+    ("pid", "pole", -1.0),
+    ("pid", "kp", -1.0),
+    ("pid", "tau_d", -1e-3),
+    ("pid", "tracking_time", 0.0),
+    ("smc", "k", -1.0),
+    ("smc", "phi", 0.0),
+    ("smc", "lambda1", 0.0),
+    ("pff", "damping", 1.5),
+    ("pff", "hp_tau", 0.0),
+    ("pff", "area_cap", -1e-3),
+    ("pff", "pressure_gain", -1.0),
 ]
 
 
@@ -233,8 +268,10 @@ def test_out_of_range_parameters_are_rejected_by_name(name, param, value):
         make_controller(name, 1, 1e-4, **{param: value})
 
 
-@pytest.mark.parametrize("name, param, value", [("pid", "derivative", "both"), ("pff", "feedforward", "some"),
-                                                ("pid", "feedforward", 1)])
+@pytest.mark.parametrize(
+    "name, param, value",
+    [("pid", "derivative", "both"), ("pff", "feedforward", "some"), ("pid", "feedforward", 1)],
+)
 def test_bad_choices_are_rejected_by_name(name, param, value):
     with pytest.raises(ParameterError, match=param):
         make_controller(name, 1, 1e-4, **{param: value})
@@ -260,6 +297,8 @@ def test_bad_input_arrays_are_rejected_by_name(name):
 def test_commands_are_clipped(name):
     ctrl = make_controller(name, 2, 1e-4, u_max=0.5)
     u = ctrl.update(0.0, np.array([5.0, -5.0]), np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(2))
-    if name == "afsmc_paper":  # non-finite commands stay NaN for the loop to catch; these are finite
+    if (
+        name == "afsmc_paper"
+    ):  # non-finite commands stay NaN for the loop to catch; these are finite
         assert np.all(np.isfinite(u))
     assert np.all(np.abs(u) <= 0.5)

@@ -41,7 +41,11 @@ def test_s_basis_is_partition_of_unity(mode, s):
 def _direct_eq16(x, v, centres, width):
     """eq. 16 written out literally (double loop over the 25 rules), for inputs inside the universe."""
     num = np.array(
-        [math.exp(-((x - ci) / width) ** 2) * math.exp(-((v - cj) / width) ** 2) for ci in centres for cj in centres]
+        [
+            math.exp(-(((x - ci) / width) ** 2)) * math.exp(-(((v - cj) / width) ** 2))
+            for ci in centres
+            for cj in centres
+        ]
     )
     return num / num.sum()
 
@@ -58,7 +62,9 @@ def test_paper_s_sets_as_printed():
     """eq. 26 evaluated by hand: the paper's P-set 1/(1+exp(5(s-3))) is ~1 for s < 3 (afsmc.md 2.2)."""
     b = FuzzyBasis.paper()
     for s in (-5.0, 0.0, 5.0):
-        mu = np.array([1 / (1 + math.exp(5 * (s + 3))), math.exp(-s * s), 1 / (1 + math.exp(5 * (s - 3)))])
+        mu = np.array(
+            [1 / (1 + math.exp(5 * (s + 3))), math.exp(-s * s), 1 / (1 + math.exp(5 * (s - 3)))]
+        )
         np.testing.assert_allclose(b.phi(np.array([s]))[0], mu / mu.sum(), rtol=1e-12, atol=1e-15)
     # The lopsidedness itself: at s = -5 both N and the "positive" set fire equally.
     np.testing.assert_allclose(b.phi(np.array([-5.0]))[0], [0.5, 0.0, 0.5], atol=1e-4)
@@ -81,7 +87,10 @@ def test_corrected_inputs_saturate_outside_universe():
     np.testing.assert_array_equal(edge, far)
 
 
-@pytest.mark.parametrize("field, value", [("width", 0.0), ("x_scale", -1.0), ("s_scale", math.nan), ("v_scale", math.inf)])
+@pytest.mark.parametrize(
+    "field, value",
+    [("width", 0.0), ("x_scale", -1.0), ("s_scale", math.nan), ("v_scale", math.inf)],
+)
 def test_bad_basis_parameters_are_named(field, value):
     with pytest.raises(ParameterError, match=field):
         FuzzyBasis(**{field: value})

@@ -60,8 +60,16 @@ def test_open_loop_with_load_step_matches_ode_solution():
         d = PERTURBED.load_m_s2 if t >= PERTURBED.load_time_s else 0.0
         return [z[1], -true.a0 * z[0] - true.a1 * z[1] + true.b * 1e-3 + d]
 
-    sol = solve_ivp(rhs, (0, 4.0), [0.0, 0.0], t_eval=res.t, rtol=1e-11, atol=1e-14, method="DOP853",
-                    max_step=1e-3)
+    sol = solve_ivp(
+        rhs,
+        (0, 4.0),
+        [0.0, 0.0],
+        t_eval=res.t,
+        rtol=1e-11,
+        atol=1e-14,
+        method="DOP853",
+        max_step=1e-3,
+    )
     # 1e-9 m: the ODE solver's own accuracy at rtol 1e-11 over 4 s (steady state x ~ 3.4e-2 m).
     np.testing.assert_allclose(res.pos[:, 0], sol.y[0], atol=1e-9)
     np.testing.assert_allclose(res.vel[:, 0], sol.y[1], atol=1e-7)
@@ -92,7 +100,11 @@ def test_divergence_bound_stops_the_run():
 
 
 def test_case_validation_and_presets():
-    assert (PERTURBED.gain_scale, PERTURBED.stiffness_scale, PERTURBED.damping_scale) == (0.7, 1.3, 1.5)
+    assert (PERTURBED.gain_scale, PERTURBED.stiffness_scale, PERTURBED.damping_scale) == (
+        0.7,
+        1.3,
+        1.5,
+    )
     assert (PERTURBED.load_m_s2, PERTURBED.load_time_s) == (50.0, 3.0)
     with pytest.raises(ConfigError, match="gain_scale"):
         SingleChannelCase("bad", gain_scale=0.0)
@@ -113,7 +125,9 @@ def test_metrics_against_hand_computed_values():
     e = np.where(t < 1.0, 2e-3, 5e-4)
     u = np.where(np.arange(500) % 2 == 0, 1.0, -1.0)[:, None]
     z = np.zeros((500, 1))
-    res = SimulationResult(t=t, ref=z, ref_vel=z, pos=e[:, None], vel=z, u=u, physics_dt=dt, control_dt=dt)
+    res = SimulationResult(
+        t=t, ref=z, ref_vel=z, pos=e[:, None], vel=z, u=u, physics_dt=dt, control_dt=dt
+    )
     m = channel_metrics(res, t_from=1.5)
     assert m.rms_m == pytest.approx(5e-4) and m.max_m == pytest.approx(5e-4)
     assert m.t_conv_s == pytest.approx(1.0)
