@@ -395,7 +395,7 @@ def _md_pose(pose: dict) -> list[str]:
     return [
         "| quantity | RMS | max | x RMS | y RMS | z RMS |",
         "|---|---|---|---|---|---|",
-        f"| position error [mm] | {_fmt(pose['position_rms_m'], 1e3)} | {_fmt(pose['position_max_m'], 1e3)} "
+        f"| position error [mm] | {_fmt(pose['position_rms_m'], 1e3)} | {_fmt(pose['position_max_m'], 1e3)} | "
         + " | ".join(_fmt(pose[f"position_{a}_rms_m"], 1e3) for a in "xyz") + " |",
         f"| orientation error [deg] | {_fmt(pose['orientation_rms_rad'], deg)} "
         f"| {_fmt(pose['orientation_max_rad'], deg)} | "
