@@ -89,12 +89,19 @@ def main(argv=None) -> None:
 
         ctrl_us = _median_time(controller_only, args.repeat) / n_steps * 1e6
 
+        loop_times = []
+
         def full():
-            simulate(platform, trajectory, ctrl, duration_s=args.seconds)
+            result = simulate(platform, trajectory, ctrl, duration_s=args.seconds)
+            loop_times.append(result.wall_time_s)
 
         full_us = _median_time(full, args.repeat) / n_steps * 1e6
-        print(f"{name + ' update alone':<34}{ctrl_us:8.2f} us/step   {ctrl_us / bare_us:.2f}x")
-        print(f"{'full loop, ' + name:<34}{full_us:8.2f} us/step   {full_us / bare_us:.2f}x")
+        loop_us = statistics.median(loop_times) / n_steps * 1e6
+        setup_ms = (full_us - loop_us) * n_steps / 1e3
+        print(f"{name + ' update alone (validated)':<34}{ctrl_us:8.2f} us/step   {ctrl_us / bare_us:.2f}x")
+        print(f"{'loop, ' + name:<34}{loop_us:8.2f} us/step   {loop_us / bare_us:.2f}x")
+        print(f"{'  + setup (IK, statics, hold)':<34}{setup_ms:8.1f} ms/run    "
+              f"(whole call {full_us / bare_us:.2f}x)")
 
 
 if __name__ == "__main__":

@@ -45,6 +45,8 @@ from typing import Any
 
 import numpy as np
 
+from controllers import afsmc_kernel as kernel
+from controllers.afsmc_kernel import corrected_step
 from controllers.base import Controller
 from controllers.errors import ParameterError
 from controllers.fuzzy import FuzzyBasis
@@ -52,6 +54,7 @@ from controllers.nominal import NominalPlant
 from controllers.registry import check_choice, check_real
 
 MODES = ("corrected", "paper")
+_ESTIMATES = ("f_hat", "g_hat", "h_hat", "s")
 
 # Parameters every mode uses, then mode-only ones. None in the signature means "mode default".
 _COMMON = ("u_max", "lambda1", "r1", "r2", "r3")
@@ -198,6 +201,20 @@ class AFSMC(Controller):
                 self.x_center, self.x_range, self.v_range, self.s_ref, self.width
             )
         self.params = {k: p[k] for k in defaults}
+        b = plant.b
+        self._b_negative = plant.b if plant.b_negative is None else plant.b_negative
+        if self.mode == "corrected":
+            c = np.zeros(kernel.N_PARAMS)
+            c[kernel.LAMBDA1], c[kernel.K_S] = self.lambda1, self.k_s
+            c[kernel.A0], c[kernel.A1], c[kernel.B], c[kernel.B_NEG] = plant.a0, plant.a1, b, self._b_negative
+            c[kernel.X_CENTER], c[kernel.X_SCALE] = self.x_center, self.x_range
+            c[kernel.V_SCALE], c[kernel.S_SCALE], c[kernel.WIDTH] = self.v_range, self.s_ref, self.width
+            c[kernel.U_MAX], c[kernel.DT] = self.u_max, self.dt
+            c[kernel.R1], c[kernel.R2], c[kernel.R3] = self.r1, self.r2, self.r3
+            c[kernel.F_MAX], c[kernel.G_MIN], c[kernel.G_MAX] = self.f_max, self.theta_g_min, self.theta_g_max
+            c[kernel.H_MAX], c[kernel.SIGMA], c[kernel.DEAD_ZONE] = self.h_max, self.sigma, self.dead_zone
+            c[kernel.THETA_G0] = self.theta_g0
+            self._kernel_params = c
         self.reset()
 
     @classmethod
@@ -218,19 +235,27 @@ class AFSMC(Controller):
             self.theta_g = np.full((n, m), self.theta_g0)
             self._theta_h0 = np.array([-self.eta0, 0.0, self.eta0])
             self.theta_h = np.tile(self._theta_h0, (n, 1))
-        nan = np.full(n, np.nan)
-        self._est = {"f_hat": nan.copy(), "g_hat": nan.copy(), "h_hat": nan.copy(), "s": nan.copy()}
+        self._est_arr = np.full((4, n), np.nan)  # f_hat, g_hat, h_hat, s of the last update
 
     def estimates(self) -> dict[str, np.ndarray]:
         """f_hat [m/s^2], g_hat [m/s^2 per unit u], h_hat [m/s^2], s [m/s] of the last update, (N,)."""
-        return {k: v.copy() for k, v in self._est.items()}
+        return dict(zip(_ESTIMATES, self._est_arr.copy()))
 
-    def update(self, t, x_ref, v_ref, a_ref, x, v, p1=None, p2=None) -> np.ndarray:
-        x_ref = self._check("x_ref", x_ref)
-        v_ref = self._check("v_ref", v_ref)
-        a_ref = self._check("a_ref", a_ref)
-        x = self._check("x", x)
-        v = self._check("v", v)
+    def compute(self, t, x_ref, v_ref, a_ref, x, v, p1=None, p2=None) -> np.ndarray:
+        if self.mode == "paper":
+            return self._compute_numpy(x_ref, v_ref, a_ref, x, v)
+        # Corrected mode: the compiled step (controllers/afsmc_kernel.py), same arithmetic.
+        u = np.empty(self.n_channels)
+        corrected_step(
+            np.ascontiguousarray(x_ref, dtype=float), np.ascontiguousarray(v_ref, dtype=float),
+            np.ascontiguousarray(a_ref, dtype=float), np.ascontiguousarray(x, dtype=float),
+            np.ascontiguousarray(v, dtype=float), self.theta_f, self.theta_g, self.theta_h,
+            self._theta_h0, self.basis._c, self._kernel_params, u, self._est_arr,
+        )
+        return u
+
+    def _compute_numpy(self, x_ref, v_ref, a_ref, x, v) -> np.ndarray:
+        """The law in numpy: the paper mode, and the readable reference of the compiled step."""
         e = x - x_ref
         e_dot = v - v_ref
         s = self.lambda1 * e + e_dot
@@ -247,16 +272,17 @@ class AFSMC(Controller):
                 f_hat, g_hat = f_learned, g_unit
             else:
                 f_hat = -self.plant.a0 * x - self.plant.a1 * v + f_learned
-                g_hat = self.plant.b * g_unit
             bracket = -f_hat + a_ref - self.lambda1 * e_dot - h_hat
             if self.mode == "corrected":
                 bracket = bracket - self.k_s * s
+                # The nominal gain of the command's sign (a single-rod leg retracts slower).
+                g_hat = np.where(bracket >= 0, self.plant.b, self._b_negative) * g_unit
             u_raw = bracket / g_hat
             # A non-finite command must reach the caller as non-finite (clip would hide inf).
             u = np.where(
                 np.isfinite(u_raw), np.minimum(np.maximum(u_raw, -self.u_max), self.u_max), np.nan
             )
-            self._est = {"f_hat": f_hat, "g_hat": g_hat, "h_hat": h_hat, "s": s}
+            self._est_arr = np.array([f_hat, g_hat, h_hat, s], dtype=float)
             self._adapt(s, xi, phi, np.where(np.isfinite(u), u, 0.0))
         return u
 

@@ -3,6 +3,7 @@
     ctrl = SomeController(n_channels=6, dt=5e-4, plant=NominalPlant(...), **params)
     ctrl.reset()
     u = ctrl.update(t, x_ref, v_ref, a_ref, x, v)            # arrays of shape (N,), returns (N,)
+    # subclasses implement compute(...) (same arguments, inputs already validated)
     u = ctrl.update(t, x_ref, v_ref, a_ref, x, v, p1=p1, p2=p2)  # controllers that use pressures
 
 Units are the caller's (the platform uses metres, m/s, m/s^2, Pa). Commands are normalised valve
@@ -38,6 +39,24 @@ class Controller:
         """Return to the initial internal state (integrators, adaptive parameters, filters)."""
 
     def update(self, t, x_ref, v_ref, a_ref, x, v, p1=None, p2=None) -> np.ndarray:
+        """Validated update: each array must have shape (N,) and be finite; returns u (N,)."""
+        x_ref = self._check("x_ref", x_ref)
+        v_ref = self._check("v_ref", v_ref)
+        a_ref = self._check("a_ref", a_ref)
+        x = self._check("x", x)
+        v = self._check("v", v)
+        if p1 is not None:
+            p1 = self._check("p1", p1)
+        if p2 is not None:
+            p2 = self._check("p2", p2)
+        return self.compute(t, x_ref, v_ref, a_ref, x, v, p1=p1, p2=p2)
+
+    def compute(self, t, x_ref, v_ref, a_ref, x, v, p1=None, p2=None) -> np.ndarray:
+        """The control law without input checks: arrays are float64, shape (N,), finite.
+
+        Subclasses implement this; the simulation loop calls it directly (it guarantees the inputs),
+        everyone else calls `update`.
+        """
         raise NotImplementedError
 
     def estimates(self) -> dict[str, np.ndarray]:

@@ -100,22 +100,17 @@ class PFF(Controller):
     def estimates(self) -> dict[str, np.ndarray]:
         return {"force_hp": self._hp.copy()} if self.uses_pressures else {}
 
-    def update(self, t, x_ref, v_ref, a_ref, x, v, p1=None, p2=None) -> np.ndarray:
-        x_ref = self._check("x_ref", x_ref)
-        v_ref = self._check("v_ref", v_ref)
-        a_ref = self._check("a_ref", a_ref)
-        x = self._check("x", x)
-        self._check("v", v)
+    def compute(self, t, x_ref, v_ref, a_ref, x, v, p1=None, p2=None) -> np.ndarray:
         p = self.plant
         u = self.kp * (x_ref - x)
         if self.feedforward == "full":
             u = u + p.feedforward(x_ref, v_ref, a_ref)
         elif self.feedforward == "static":
-            u = u + (p.a1 * v_ref + p.a0 * x_ref) / p.b
+            u = u + p.feedforward(x_ref, v_ref, 0.0)
         if self.uses_pressures:
             if p1 is None or p2 is None:
                 raise ParameterError("PFF.update: pressure_gain != 0 needs p1 and p2 [Pa]")
-            force = self.area_cap * self._check("p1", p1) - self.area_rod * self._check("p2", p2)
+            force = self.area_cap * p1 - self.area_rod * p2
             if self._force_lp is None:
                 self._force_lp = force.copy()  # start settled: no kick from the static load
             self._hp = force - self._force_lp

@@ -126,12 +126,7 @@ class PID(Controller):
     def estimates(self) -> dict[str, np.ndarray]:
         return {"integral": self.integral.copy()}
 
-    def update(self, t, x_ref, v_ref, a_ref, x, v, p1=None, p2=None) -> np.ndarray:
-        x_ref = self._check("x_ref", x_ref)
-        v_ref = self._check("v_ref", v_ref)
-        a_ref = self._check("a_ref", a_ref)
-        x = self._check("x", x)
-        v = self._check("v", v)
+    def compute(self, t, x_ref, v_ref, a_ref, x, v, p1=None, p2=None) -> np.ndarray:
         e = x_ref - x
         d_raw = (v_ref - v) if self.derivative == "error" else -v
         if self._d_filt is None:

@@ -59,12 +59,7 @@ class SMC(Controller):
     def estimates(self) -> dict[str, np.ndarray]:
         return {"s": self._s.copy()}
 
-    def update(self, t, x_ref, v_ref, a_ref, x, v, p1=None, p2=None) -> np.ndarray:
-        x_ref = self._check("x_ref", x_ref)
-        v_ref = self._check("v_ref", v_ref)
-        a_ref = self._check("a_ref", a_ref)
-        x = self._check("x", x)
-        v = self._check("v", v)
+    def compute(self, t, x_ref, v_ref, a_ref, x, v, p1=None, p2=None) -> np.ndarray:
         e_dot = v - v_ref
         s = self.lambda1 * (x - x_ref) + e_dot
         self._s = s

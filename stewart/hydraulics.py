@@ -314,6 +314,17 @@ def _advance_kernel(state, x, v, u_cmd, force_out, c):
         force_out[i] = a1 * p1 - a2 * p2 - c[_FSC] * math.exp(-w * w) * math.tanh(vi / c[_VE])
 
 
+@njit(cache=True, nogil=True)
+def _advance_from_joints(state, qpos, qvel, q_index, v_index, u_cmd, force_out, c, x_buf, v_buf):
+    """`_advance_kernel` reading piston positions and velocities straight from MuJoCo's qpos and
+    qvel (slide joints at q_index / v_index): one compiled call per physics step, no gathering in
+    Python. force_out may be MjData.ctrl itself."""
+    for i in range(state.shape[0]):
+        x_buf[i] = qpos[q_index[i]]
+        v_buf[i] = qvel[v_index[i]]
+    _advance_kernel(state, x_buf, v_buf, u_cmd, force_out, c)
+
+
 class HydraulicLegs:
     """State of `n_legs` identical hydraulic legs and their production integrator.
 
@@ -338,6 +349,8 @@ class HydraulicLegs:
         self.state[:, 0] = p0
         self.state[:, 1] = p0
         self._force = np.zeros(self.n_legs)
+        self._x_buf = np.zeros(self.n_legs)
+        self._v_buf = np.zeros(self.n_legs)
         c = np.zeros(_NCONST)
         c[_PT], c[_BETA] = params.tank_pressure_pa, params.bulk_modulus_pa
         c[_A1], c[_A2], c[_S] = params.cap_area_m2, params.rod_area_m2, params.stroke_m
@@ -394,6 +407,12 @@ class HydraulicLegs:
         """Advance [t_n, t_n + dt] in place (dt from prepare); write the next applied force [N]."""
         _advance_kernel(self.state, x, v, u_cmd, force_out, self._c)
 
+    def advance_from_joints(self, qpos, qvel, q_index, v_index, u_cmd, force_out) -> None:
+        """`advance_into` with x = qpos[q_index], v = qvel[v_index] (slide joints of the legs):
+        the co-simulation's per-step call. Index arrays int64, the rest float64 contiguous."""
+        _advance_from_joints(self.state, qpos, qvel, q_index, v_index, u_cmd, force_out, self._c,
+                             self._x_buf, self._v_buf)
+
     def advance(self, x, v, u_cmd, dt: float) -> np.ndarray:
         """Convenience form of advance_into (validates, allocates); returns the applied force (n,) [N]."""
         if self.dt != dt:
@@ -436,7 +455,12 @@ class HydraulicLegs:
         xs = np.broadcast_to(np.asarray(x, dtype=float), (n,))
         fs = np.broadcast_to(np.asarray(force, dtype=float), (n,))
         prm = self.valve_params()
-        u0 = np.zeros(n)
+        fast = hold_points(xs, fs, prm)
+        if fast is not None:
+            p1, p2, u0 = fast
+            self.state[:] = np.stack([p1, p2, u0, np.zeros(n)], axis=1)
+            return u0.copy()
+        u0 = np.zeros(n)  # Newton failed (e.g. no leakage at null): robust per-leg root finding
         for i in range(n):
             p1, p2, u0[i] = hold_point(float(xs[i]), float(fs[i]), prm)
             self.state[i] = (p1, p2, u0[i], 0.0)
@@ -475,6 +499,48 @@ def hold_point(x: float, force: float, params: HydraulicParams):
     u0 = brentq(resid, -1.0, 1.0, xtol=1e-16, rtol=4 * np.finfo(float).eps, maxiter=200)
     p1, p2 = steady_pressures(x, 0.0, u0, p)
     return p1, p2, float(u0)
+
+
+def hold_points(x, force, params: HydraulicParams, *, max_iter: int = 50):
+    """Vectorised `hold_point` for several legs: (p1, p2, u0) arrays, or None if Newton fails.
+
+    Newton on the 3 x n system dp1/dt = 0, dp2/dt = 0 (v = 0), A1 p1 - A2 p2 = force, with the
+    analytic pressure Jacobian and a central difference in u; ~1 ms for six legs instead of
+    ~100 ms of per-leg root finding. Converged when the steps fall below 1e-6 Pa and 1e-14.
+    """
+    x = np.asarray(x, dtype=float)
+    f = np.asarray(force, dtype=float)
+    p = params
+    a1, a2 = p.cap_area_m2, p.rod_area_m2
+    level = p.supply_pressure_pa + p.tank_pressure_pa
+    p1 = (f + a2 * level) / (a1 + a2)
+    p2 = level - p1
+    u = np.zeros_like(x)
+    du = 1e-7
+    for _ in range(max_iter):
+        r1, r2 = pressure_rates(p1, p2, x, 0.0, u, p)
+        r3 = a1 * p1 - a2 * p2 - f
+        j11, j12, j21, j22 = pressure_jacobian(p1, p2, x, u, p)
+        up1, up2 = pressure_rates(p1, p2, x, 0.0, u + du, p)
+        um1, um2 = pressure_rates(p1, p2, x, 0.0, u - du, p)
+        j13 = (up1 - um1) / (2 * du)
+        j23 = (up2 - um2) / (2 * du)
+        jac = np.empty((x.size, 3, 3))
+        jac[:, 0] = np.stack([j11, j12, j13], axis=-1)
+        jac[:, 1] = np.stack([j21, j22, j23], axis=-1)
+        jac[:, 2] = np.stack([np.full_like(x, a1), np.full_like(x, -a2), np.zeros_like(x)], axis=-1)
+        rhs = -np.stack([r1, r2, r3], axis=-1)[..., None]
+        try:
+            step = np.linalg.solve(jac, rhs)[..., 0]
+        except np.linalg.LinAlgError:
+            return None
+        p1, p2, u = p1 + step[:, 0], p2 + step[:, 1], u + step[:, 2]
+        if not np.all(np.isfinite(step)):
+            return None
+        if np.all(np.abs(step[:, :2]) < 1e-6) and np.all(np.abs(step[:, 2]) < 1e-14):
+            ok = (np.abs(u) <= 1.0) & (p1 >= p.min_pressure_pa) & (p2 >= p.min_pressure_pa)
+            return (p1, p2, u) if np.all(ok) else None
+    return None
 
 
 def measure_step_cost_us(n_legs: int = 6, n_calls: int = 200_000, repeats: int = 5) -> float:

@@ -54,7 +54,7 @@ class ConstantCommand(Controller):
         super().__init__(n_channels, dt)
         self.command = self._check("command", command).copy()
 
-    def update(self, t, x_ref, v_ref, a_ref, x, v, p1=None, p2=None) -> np.ndarray:
+    def compute(self, t, x_ref, v_ref, a_ref, x, v, p1=None, p2=None) -> np.ndarray:
         return self.command
 
 

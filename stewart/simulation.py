@@ -27,6 +27,7 @@ from stewart.errors import ConfigError, SimulationError
 from stewart.hydraulic_params import HydraulicParams
 from stewart.hydraulics import HydraulicLegs
 from stewart.kinematics import PlatformKinematics
+from stewart.recorder import Recorder
 from stewart.result import SimulationResult
 
 # MuJoCo warnings that mean the simulation can no longer be trusted.
@@ -91,6 +92,13 @@ def equilibrium_leg_forces(platform, data: mujoco.MjData) -> np.ndarray:
     return force
 
 
+def _has_compute(controller) -> bool:
+    """Whether a controller implements the unchecked `compute` (controllers.base.Controller)."""
+    from controllers.base import Controller
+
+    return isinstance(controller, Controller) and type(controller).compute is not Controller.compute
+
+
 def _scale_body_mass(model: mujoco.MjModel, body_id: int, added_mass_kg: float) -> None:
     """Add mass [kg] at a body's centre of mass; its inertia scales with the mass (same shape)."""
     mass = model.body_mass[body_id]
@@ -151,28 +159,27 @@ def simulate(
     platform.assemble(data, refs.pose[0])
     static_force = equilibrium_leg_forces(platform, data)
 
-    slide_q = np.asarray(platform.slide_qpos_adr)
-    slide_v = np.asarray(platform.slide_dof_adr)
+    slide_q = np.ascontiguousarray(platform.slide_qpos_adr, dtype=np.int64)
+    slide_v = np.ascontiguousarray(platform.slide_dof_adr, dtype=np.int64)
+    if not np.array_equal(np.asarray(platform.actuator_ids), np.arange(6)) or model.nu != 6:
+        raise ConfigError("the model's actuators must be the six leg forces, in leg order")
     retracted = platform.retracted_length_m
     legs = HydraulicLegs(hydraulics, n_legs=6)
-    x = data.qpos[slide_q].copy()
-    v = data.qvel[slide_v].copy()
-    legs.set_hold(x, static_force)
+    x0 = data.qpos[slide_q].copy()
+    v0 = data.qvel[slide_v].copy()
+    legs.set_hold(x0, static_force)
     legs.prepare(physics_dt)
-    force = legs.chamber_force() - legs.stribeck_excess(v)
+    ctrl_force = data.ctrl  # the hydraulics kernel writes the next leg forces [N] straight here
+    ctrl_force[:] = legs.chamber_force() - legs.stribeck_excess(v0)
     controller.reset()
+    # Built-in controllers: the unchecked law (this loop guarantees shapes and finiteness).
+    step = controller.compute if _has_compute(controller) else controller.update
+    wants_pressures = bool(getattr(controller, "uses_pressures", False))
+    has_estimates = bool(controller.estimates())
+    sensor = disturbances.sensor
     rng = np.random.default_rng(seed)
-
-    nq, nv = model.nq, model.nv
-    rec = {
-        name: np.full((n_rows, 6), np.nan)
-        for name in ("pos", "vel", "u", "spool", "p1", "p2", "force")
-    }
-    rec_pose = np.full((n_rows, 7), np.nan)
-    rec_qpos = np.full((n_rows, nq), np.nan)
-    rec_qvel = np.full((n_rows, nv), np.nan)
-    rec_closure = np.full(n_rows, np.nan)
-    estimates: dict[str, np.ndarray] = {}
+    rec = Recorder(n_rows, 6, model.nq, model.nv)
+    n_connect = int(np.sum(model.eq_type == mujoco.mjtEq.mjEQ_CONNECT))
 
     free_q = platform.free_qpos_adr
     body = platform.platform_body_id
@@ -183,9 +190,14 @@ def simulate(
     supply_nominal = hydraulics.supply_pressure_pa
     has_supply_changes = bool(disturbances.supply_changes)
     has_wrenches = bool(disturbances.wrenches)
-    warnings_before = [data.warning[w].number for w in _FATAL_WARNINGS]
+    warning_stats = [data.warning[w] for w in _FATAL_WARNINGS]
+    warnings_before = sum(w.number for w in warning_stats)
     u = np.zeros(6)
+    ref_len, ref_rate, ref_acc = refs.length, refs.rate, refs.acceleration
     mass_changes: list[tuple[int, float]] = []
+    mj_step = mujoco.mj_step
+    advance = legs.advance_from_joints
+    qpos, qvel, state = data.qpos, data.qvel, legs.state
     wall_start = time.perf_counter()
     row = 0
     error = None
@@ -204,58 +216,43 @@ def simulate(
                 wrench = disturbances.wrench_at(tk)
                 data.xfrc_applied[body, :] = 0.0 if wrench is None else wrench
 
-            # Sensors and control.
-            x_true = data.qpos[slide_q] + retracted
-            v_true = data.qvel[slide_v]
-            x_meas, v_meas = disturbances.sensor.measure(rng, x_true, v_true)
-            state = legs.state
-            if controller.uses_pressures:
-                u = controller.update(
-                    tk, refs.length[row], refs.rate[row], refs.acceleration[row], x_meas, v_meas,
-                    p1=state[:, 0].copy(), p2=state[:, 1].copy(),
-                )
+            # Record the state at t_k (true leg lengths land in rec.x_meas / rec.v_meas) ...
+            if not rec.record(row, data, n_connect, state, ctrl_force, slide_q, slide_v,
+                              retracted, free_q):
+                raise SimulationError(f"non-finite state at t = {tk:.4f} s (the simulation diverged)")
+            x_meas, v_meas = rec.x_meas, rec.v_meas
+            if not sensor.ideal:
+                x_meas, v_meas = sensor.measure(rng, x_meas, v_meas)
+            # ... and the command computed from it.
+            if wants_pressures:
+                u = step(tk, ref_len[row], ref_rate[row], ref_acc[row], x_meas, v_meas,
+                         p1=state[:, 0].copy(), p2=state[:, 1].copy())
             else:
-                u = controller.update(
-                    tk, refs.length[row], refs.rate[row], refs.acceleration[row], x_meas, v_meas
+                u = step(tk, ref_len[row], ref_rate[row], ref_acc[row], x_meas, v_meas)
+            u = np.ascontiguousarray(u, dtype=float)
+            if u.shape != (6,) or not np.isfinite(u).all():
+                raise SimulationError(
+                    f"controller {controller.name!r} returned a non-finite or mis-shaped command "
+                    f"{u!r} at t = {tk:.4f} s"
                 )
-            if not np.all(np.isfinite(u)):
-                raise SimulationError(f"controller {controller.name!r} returned a non-finite command at t = {tk:.4f} s")
-
-            # Record the state at t_k with the command computed from it.
-            rec["pos"][row] = x_true
-            rec["vel"][row] = v_true
-            rec["u"][row] = u
-            rec["spool"][row] = state[:, 2]
-            rec["p1"][row] = state[:, 0]
-            rec["p2"][row] = state[:, 1]
-            rec["force"][row] = force
-            rec_pose[row] = data.qpos[free_q : free_q + 7]
-            rec_qpos[row] = data.qpos
-            rec_qvel[row] = data.qvel
-            rec_closure[row] = platform.closure_error(data)
-            for key, value in controller.estimates().items():
-                if key not in estimates:
-                    estimates[key] = np.full((n_rows, 6), np.nan)
-                estimates[key][row] = value
+            rec.u[row] = u
+            if has_estimates:
+                rec.record_estimates(row, controller.estimates())
 
             if row == n_rows - 1:
                 break
-            # Physics at the fast rate.
+            # Physics at the fast rate: MuJoCo, then the legs with the new joint state.
             for _ in range(substeps):
-                data.ctrl[:] = force
-                mujoco.mj_step(model, data)
-                x[:] = data.qpos[slide_q]
-                v[:] = data.qvel[slide_v]
-                legs.advance_into(x, v, u, force)
+                mj_step(model, data)
+                advance(qpos, qvel, slide_q, slide_v, u, ctrl_force)
 
-            if not (np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(legs.state))):
-                raise SimulationError(f"non-finite state at t = {t[row + 1]:.4f} s")
-            for w, before in zip(_FATAL_WARNINGS, warnings_before):
-                if data.warning[w].number > before:
-                    raise SimulationError(
-                        f"MuJoCo warning {mujoco.mjtWarning(w).name} at t = {t[row + 1]:.4f} s "
-                        "(the physics diverged or the model is inconsistent)"
-                    )
+            if sum(w.number for w in warning_stats) > warnings_before:
+                names = [mujoco.mjtWarning(w).name for w, st in zip(_FATAL_WARNINGS, warning_stats)
+                         if st.number > 0]
+                raise SimulationError(
+                    f"MuJoCo warning {', '.join(names)} at t = {t[row + 1]:.4f} s "
+                    "(the physics diverged or the model is inconsistent)"
+                )
             if progress is not None and row % report_every == 0:
                 progress(row, n_rows)
     except SimulationError as exc:
@@ -272,19 +269,19 @@ def simulate(
         t=t,
         ref=refs.length,
         ref_vel=refs.rate,
-        pos=rec["pos"],
-        vel=rec["vel"],
-        u=rec["u"],
-        spool=rec["spool"],
-        p1=rec["p1"],
-        p2=rec["p2"],
-        force=rec["force"],
+        pos=rec.pos,
+        vel=rec.vel,
+        u=rec.u,
+        spool=rec.spool,
+        p1=rec.p1,
+        p2=rec.p2,
+        force=rec.force,
         pose_ref=refs.pose,
-        pose=rec_pose,
-        qpos=rec_qpos,
-        qvel=rec_qvel,
-        closure_error=rec_closure,
-        estimates=estimates,
+        pose=rec.pose,
+        qpos=rec.qpos,
+        qvel=rec.qvel,
+        closure_error=rec.closure,
+        estimates=rec.estimates,
         physics_dt=physics_dt,
         control_dt=control_dt,
         controller=controller.name,

@@ -1,0 +1,92 @@
+"""Preallocated time-series buffers of a run, filled one control step at a time.
+
+One compiled call per row copies everything the report needs out of MjData and the leg state, so
+recording costs ~1 us per control step instead of a dozen numpy assignments (BENCHMARKS.md). The
+loop-closure error comes from MuJoCo's own constraint residuals: the first 3 * n_connect rows of
+efc_pos are the connect violations (anchor on the rod end minus anchor on the platform, world
+frame) of the last mj_forward, i.e. at the start of the last physics step.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True, nogil=True)
+def _record_row(row, qpos, qvel, efc_pos, n_connect, state, force, slide_q, slide_v, retracted,
+                free_q, pos, vel, spool, p1, p2, frc, pose, rec_qpos, rec_qvel, closure,
+                x_meas, v_meas):
+    """Fill row `row`; also writes the true leg lengths/velocities into x_meas/v_meas (the sensor
+    model may overwrite them). Returns False when a state is non-finite."""
+    ok = True
+    for k in range(state.shape[0]):
+        x = qpos[slide_q[k]] + retracted
+        v = qvel[slide_v[k]]
+        pos[row, k] = x
+        vel[row, k] = v
+        x_meas[k] = x
+        v_meas[k] = v
+        p1[row, k] = state[k, 0]
+        p2[row, k] = state[k, 1]
+        spool[row, k] = state[k, 2]
+        frc[row, k] = force[k]
+        if not (math.isfinite(state[k, 0]) and math.isfinite(state[k, 1])):
+            ok = False
+    for i in range(qpos.shape[0]):
+        rec_qpos[row, i] = qpos[i]
+        if not math.isfinite(qpos[i]):
+            ok = False
+    for i in range(qvel.shape[0]):
+        rec_qvel[row, i] = qvel[i]
+        if not math.isfinite(qvel[i]):
+            ok = False
+    for i in range(7):
+        pose[row, i] = qpos[free_q + i]
+    worst = 0.0
+    for c in range(min(n_connect, efc_pos.shape[0] // 3)):
+        d = math.sqrt(efc_pos[3 * c] ** 2 + efc_pos[3 * c + 1] ** 2 + efc_pos[3 * c + 2] ** 2)
+        worst = max(worst, d)
+    closure[row] = worst
+    return ok
+
+
+class Recorder:
+    """Buffers for n_rows control steps of a 6-leg platform run (see SimulationResult); the
+    commands (`u`) and controller estimates are filled by the loop."""
+
+    def __init__(self, n_rows: int, n_legs: int, nq: int, nv: int):
+        nan = np.nan
+        self.pos = np.full((n_rows, n_legs), nan)
+        self.vel = np.full((n_rows, n_legs), nan)
+        self.u = np.full((n_rows, n_legs), nan)
+        self.spool = np.full((n_rows, n_legs), nan)
+        self.p1 = np.full((n_rows, n_legs), nan)
+        self.p2 = np.full((n_rows, n_legs), nan)
+        self.force = np.full((n_rows, n_legs), nan)
+        self.pose = np.full((n_rows, 7), nan)
+        self.qpos = np.full((n_rows, nq), nan)
+        self.qvel = np.full((n_rows, nv), nan)
+        self.closure = np.full(n_rows, nan)
+        self.estimates: dict[str, np.ndarray] = {}
+        self.x_meas = np.zeros(n_legs)
+        self.v_meas = np.zeros(n_legs)
+        self._n_rows = n_rows
+        self._n_legs = n_legs
+
+    def record(self, row, data, n_connect, state, force, slide_q, slide_v, retracted, free_q) -> bool:
+        """Row `row` from MjData and the leg state; False when something is non-finite."""
+        return _record_row(
+            row, data.qpos, data.qvel, data.efc_pos, n_connect, state, force, slide_q, slide_v,
+            retracted, free_q, self.pos, self.vel, self.spool, self.p1, self.p2, self.force,
+            self.pose, self.qpos, self.qvel, self.closure, self.x_meas, self.v_meas,
+        )
+
+    def record_estimates(self, row: int, estimates: dict) -> None:
+        for key, value in estimates.items():
+            buf = self.estimates.get(key)
+            if buf is None:
+                buf = self.estimates[key] = np.full((self._n_rows, self._n_legs), np.nan)
+            buf[row] = value
