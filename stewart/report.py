@@ -430,6 +430,8 @@ def _markdown(report: dict, figures: dict[str, list[str]]) -> str:
         f"saturation = |u| >= 0.999 × {report['command_limit']}.",
         "",
     ]
+    if report.get("findings"):
+        lines += ["## What reproduced", ""] + [f"- {f}" for f in report["findings"]] + [""]
     if report["expectations"]:
         lines += ["## Expectations (primary run)", ""] + _md_expectations(report["expectations"]) + [""]
     if len(report["runs"]) > 1:
@@ -504,6 +506,7 @@ def write_report(
     model_info: dict | None = None,
     u_max: float = 1.0,
     figures: bool = True,
+    findings: list[str] | None = None,
 ) -> Path:
     """Write the report folder `out_dir` atomically and return its path.
 
@@ -567,6 +570,7 @@ def write_report(
         "failed_runs": [e["name"] for e in entries if e["status"] != "ok"],
         "runs": entries,
         "model": model_info,
+        "findings": list(findings or []),
         "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
         "stewart_version": stewart.__version__,
         "files": {},

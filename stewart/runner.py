@@ -44,6 +44,7 @@ class Outcome:
     runs: list = field(default_factory=list)  # RunRecord
     failed: bool = False
     error: str | None = None
+    findings: list = field(default_factory=list)  # plain statements for the report
 
 
 def _platform_kwargs(scenario: Scenario) -> dict:
@@ -176,6 +177,12 @@ def _run_single_channel(prepared: Prepared, controllers: list[str], progress) ->
             done += 1
             if progress is not None:
                 progress(done, total)
+    from stewart.single_channel import reproduction_findings
+
+    outcome.findings = reproduction_findings(
+        {(r.controller, r.case): r.result for r in outcome.runs},
+        band_m=scenario.expectations.band_m,
+    )
     primary = outcome.runs[0].result
     outcome.failed = primary.status == "failed"
     if outcome.failed:
@@ -198,4 +205,5 @@ def write_outcome(outcome: Outcome, out_dir: Path, *, overwrite: bool = False) -
         overwrite=overwrite,
         scenario_text=scenario.text,
         model_info=outcome.prepared.model_info or None,
+        findings=outcome.findings,
     )
