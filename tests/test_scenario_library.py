@@ -1,0 +1,168 @@
+"""The bundled scenario library (scenarios/*.toml): every file validates, a short version of each
+meets its expectations in the fast tier, the full-length runs meet all of them (slow tier), and the
+metrics a report stores agree with those recomputed from its time series.
+
+Short runs: duration = max(3 s, window start + 2 s, last disturbance event + 1 s) on the platform
+(so the window holds >= 2 s, i.e. a full period of the 0.5 Hz motions, and every impact, payload or
+supply event acts inside the run), 2 s for the paper's single channel (window from 1.5 s). On them
+every limit is judged except `convergence_time_s`: "converged from t until the end of the run"
+depends on where the run ends, so it needs the full length. The other limits are window maxima
+(max error, saturation with limit 0, closure over the run), which the full run can only make worse,
+or window RMS, which over the first periods of a motion includes the end of the fade-in and the
+adaptation transient and is measured close to, or above, the full-length value (worst leg, commit
+55ca2c2: heave_sine 0.20 mm short vs 0.22 mm full, six_dof_sine 0.36 vs 0.33 mm, model_mismatch
+0.42 vs 0.33 mm, limit 0.8 mm). Exception: heave_chirp's short run only sees the low end of its
+sweep (0.017 mm vs 0.575 mm full, limit 0.8 mm), so its bandwidth limit is a slow-tier check.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import pytest
+
+from conftest import SCENARIO_FILES
+from stewart.metrics import EXPECTATIONS, evaluate_expectations, result_metrics
+from stewart.report import load_report, recompute_metrics
+from stewart.runner import prepare, run_prepared, write_outcome
+from stewart.scenario import load_scenario
+
+# Limits that need the full length of the run (see the module docstring).
+FULL_LENGTH_ONLY = {"convergence_time_s"}
+IDS = [p.stem for p in SCENARIO_FILES]
+
+
+def short_duration(scenario) -> float:
+    if scenario.kind == "single_channel":
+        return 2.0
+    events = [t for t in scenario.disturbances.event_times() if math.isfinite(t)]
+    start = scenario.expectations.metrics_window_start_s
+    return max(3.0, start + 2.0, max(events, default=0.0) + 1.0)
+
+
+@functools.cache
+def run(path, duration_s: float | None = None, controllers: tuple[str, ...] | None = None):
+    """The scenario under its own controller (default) through the runner, as `stewart run` does;
+    the single channel runs every case of the file. Cached: the report test reuses a run."""
+    scenario = load_scenario(path)
+    if duration_s is not None:
+        scenario = scenario.with_overrides(duration_s=duration_s)
+    return run_prepared(prepare(scenario), list(controllers or (scenario.controller.name,)))
+
+
+def judge(outcome, skip=frozenset()):
+    """evaluate_expectations on every run of the outcome; returns the failures and what was judged."""
+    exp = outcome.prepared.scenario.expectations
+    limits = {k: v for k, v in exp.limits.items() if k not in skip}
+    failures, judged = [], []
+    for rec in outcome.runs:
+        assert rec.result.status == "ok", (rec.name, rec.result.error)
+        metrics = result_metrics(rec.result, t_start=exp.metrics_window_start_s,
+                                 band_m=exp.convergence_band_m)
+        for e in evaluate_expectations(metrics, limits):
+            judged.append((rec.name, e["metric"]))
+            if not e["passed"]:
+                failures.append((rec.name, e["metric"], e["value"], e["limit"]))
+    return failures, judged
+
+
+def test_the_library_is_there():
+    assert len(SCENARIO_FILES) >= 17, IDS
+    needed = {"heave_sine", "six_dof_sine", "heave_mismatch", "paper_single_channel", "sensor_noise"}
+    assert needed <= set(IDS)
+
+
+@pytest.mark.parametrize("path", SCENARIO_FILES, ids=IDS)
+def test_scenario_validates(path):
+    """load_scenario (static checks) and runner.prepare (reachability with the model, payload
+    inertia, controller gains on the nominal leg model)."""
+    scenario = load_scenario(path)
+    assert scenario.name == path.stem  # the run folder is named after it
+    assert scenario.expectations.limits and set(scenario.expectations.limits) <= set(EXPECTATIONS)
+    prepared = prepare(scenario)
+    if scenario.kind == "platform":
+        assert prepared.platform is not None and prepared.trajectory is not None
+        assert prepared.static_force.shape == (6,) and (prepared.static_force > 0).all()
+
+
+@pytest.mark.parametrize("path", SCENARIO_FILES, ids=IDS)
+def test_short_run_meets_its_expectations(path):
+    scenario = load_scenario(path)
+    duration = short_duration(scenario)
+    outcome = run(path, duration)
+    assert not outcome.failed, outcome.error
+    for rec in outcome.runs:
+        assert rec.result.t[-1] == pytest.approx(duration, abs=rec.result.control_dt)
+    failures, judged = judge(outcome, skip=FULL_LENGTH_ONLY)
+    assert judged, "no limit left to judge on the short run"
+    assert not failures, failures
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("path", SCENARIO_FILES, ids=IDS)
+def test_full_run_meets_all_its_expectations(path):
+    outcome = run(path)
+    assert not outcome.failed, outcome.error
+    scenario = outcome.prepared.scenario
+    for rec in outcome.runs:
+        assert rec.result.t[-1] == pytest.approx(scenario.duration_s, abs=rec.result.control_dt)
+    failures, judged = judge(outcome)
+    assert {m for _, m in judged} == set(scenario.expectations.limits)
+    assert not failures, failures
+
+
+# ----------------------------------------------------------------- report.json vs timeseries.npz
+def _assert_same(stored, recomputed, where="") -> None:
+    """JSON values against freshly computed ones: same keys, numbers equal to round-off (JSON keeps
+    doubles exactly with repr; 1e-12 leaves room for a different summation order), None for None."""
+    if isinstance(recomputed, dict):
+        assert isinstance(stored, dict) and set(stored) == set(recomputed), (where, stored, recomputed)
+        for k in recomputed:
+            _assert_same(stored[k], recomputed[k], f"{where}.{k}")
+    elif isinstance(recomputed, list):
+        assert isinstance(stored, list) and len(stored) == len(recomputed), where
+        for i, (a, b) in enumerate(zip(stored, recomputed)):
+            _assert_same(a, b, f"{where}[{i}]")
+    elif recomputed is None or (isinstance(recomputed, float) and not math.isfinite(recomputed)):
+        assert stored is None, (where, stored)
+    elif isinstance(recomputed, str):
+        assert stored == recomputed, where
+    else:
+        assert stored == pytest.approx(recomputed, rel=1e-12, abs=0.0), where
+
+
+def _check_report(run_dir) -> dict:
+    report = load_report(run_dir)
+    again = recompute_metrics(run_dir)
+    assert set(again["runs"]) == {r["name"] for r in report["runs"]}
+    # the primary run's summary at the top level ...
+    _assert_same(report["channels"], again["primary"]["channels"], "channels")
+    _assert_same(report["pose"], again["primary"]["pose"], "pose")
+    _assert_same(report["closure_error_max_m"], again["primary"]["closure_error_max_m"], "closure")
+    # ... and every run, with its expectations judged again from the recomputed metrics
+    limits = {e["metric"]: e["limit"] for e in report["expectations"]}
+    for r in report["runs"]:
+        m = again["runs"][r["name"]]
+        _assert_same(r["channels"], m["channels"], f"{r['name']}.channels")
+        _assert_same(r["pose"], m["pose"], f"{r['name']}.pose")
+        _assert_same(r["closure_error_max_m"], m["closure_error_max_m"], f"{r['name']}.closure")
+        again_judged = evaluate_expectations(m, limits)
+        _assert_same(r["expectations"], again_judged, f"{r['name']}.expectations")
+    return report
+
+
+def test_report_metrics_match_the_time_series_platform(heave_report_dir):
+    report = _check_report(heave_report_dir)
+    assert report["status"] == "ok" and len(report["runs"]) == 1
+    assert report["pose"] is not None and report["closure_error_max_m"] is not None
+    assert len(report["channels"]) == 6
+
+
+def test_report_metrics_match_the_time_series_single_channel(tmp_path):
+    path = next(p for p in SCENARIO_FILES if p.stem == "paper_single_channel")
+    outcome = run(path, short_duration(load_scenario(path)))  # the short run above, reused
+    out = write_outcome(outcome, tmp_path / "paper")
+    report = _check_report(out)
+    assert [r["name"] for r in report["runs"]] == ["afsmc/nominal", "afsmc/perturbed"]
+    assert report["pose"] is None and len(report["channels"]) == 1
