@@ -99,7 +99,7 @@ def _has_compute(controller) -> bool:
     return isinstance(controller, Controller) and type(controller).compute is not Controller.compute
 
 
-def _scale_body_mass(model: mujoco.MjModel, body_id: int, added_mass_kg: float) -> None:
+def _add_payload_mass(model: mujoco.MjModel, body_id: int, added_mass_kg: float) -> None:
     """Add mass [kg] at a body's centre of mass; its inertia scales with the mass (same shape)."""
     mass = model.body_mass[body_id]
     new_mass = mass + added_mass_kg
@@ -194,12 +194,13 @@ def simulate(
     warnings_before = sum(w.number for w in warning_stats)
     u = np.zeros(6)
     ref_len, ref_rate, ref_acc = refs.length, refs.rate, refs.acceleration
-    mass_changes: list[tuple[int, float]] = []
+    saved_payload = None
     mj_step = mujoco.mj_step
     advance = legs.advance_from_joints
     qpos, qvel, state = data.qpos, data.qvel, legs.state
     wall_start = time.perf_counter()
     row = 0
+    complete_rows = 0  # rows with state AND command recorded
     error = None
     report_every = max(1, n_rows // 100)
     try:
@@ -208,8 +209,10 @@ def simulate(
             # Events, aligned to control instants.
             while payload_changes and payload_changes[0].time_s <= tk + 1e-12:
                 change = payload_changes.pop(0)
-                _scale_body_mass(model, payload_body, change.added_mass_kg)
-                mass_changes.append((payload_body, change.added_mass_kg))
+                if saved_payload is None:  # restored exactly after the run (the model is shared)
+                    saved_payload = (model.body_mass[payload_body].copy(),
+                                     model.body_inertia[payload_body].copy())
+                _add_payload_mass(model, payload_body, change.added_mass_kg)
             if has_supply_changes:
                 legs.set_supply_pressure(disturbances.supply_pressure_at(tk, supply_nominal))
             if has_wrenches:
@@ -238,6 +241,7 @@ def simulate(
             rec.u[row] = u
             if has_estimates:
                 rec.record_estimates(row, controller.estimates())
+            complete_rows = row + 1
 
             if row == n_rows - 1:
                 break
@@ -258,9 +262,10 @@ def simulate(
     except SimulationError as exc:
         error = str(exc)
     finally:
-        # The model is shared between runs: undo payload changes made during this one.
-        for body_id, dm in reversed(mass_changes):
-            _scale_body_mass(model, body_id, -dm)
+        # The model is shared between runs: restore the payload exactly.
+        if saved_payload is not None:
+            model.body_mass[payload_body] = saved_payload[0]
+            model.body_inertia[payload_body] = saved_payload[1]
     wall = time.perf_counter() - wall_start
     if progress is not None:
         progress(n_rows, n_rows)
@@ -290,7 +295,7 @@ def simulate(
         wall_time_s=wall,
     )
     if error is not None:
-        # Keep every row recorded before the failure (row `row` was recorded completely).
-        partial = result.truncated(row + 1)
+        # Keep every complete row recorded before the failure.
+        partial = result.truncated(complete_rows)
         raise SimulationError(error, partial=partial)
     return result

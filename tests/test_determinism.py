@@ -55,11 +55,6 @@ def test_same_seed_identical_six_dof():
     assert_identical(_result(prepare(scenario)), _result(prepare(scenario)))
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    "stewart/simulation.py _scale_body_mass undoes a payload change by scaling body_inertia by "
-    "new/old and back, which is not exact in floating point (2.8e-14 kg m^2 left over): a second run "
-    "on the same model differs from the first from t = 0.058 s (by 2e-15 m). Save and restore the "
-    "original body_mass and body_inertia instead. Remove this marker once fixed (strict xfail)."))
 def test_same_prepared_model_twice_with_a_payload_change():
     """payload_drop adds 600 kg at 4 s to the shared MjModel (as `stewart compare` runs several
     controllers on one model): the run must undo it exactly, so a second run on the same prepared
