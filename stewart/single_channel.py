@@ -427,8 +427,12 @@ def reproduction_findings(runs, *, band_m: float = 1e-3, claim_s: float = 1.5) -
             out.append(f"`{name}` / {case}: FAILED — {res.error}.")
             summary[(name, case)] = {"failed": True}
             continue
-        m = _metrics(res.t, res.ref, res.pos, res.u, t_start=claim_s, band_m=band_m)[0]
         t_end = float(res.t[-1])
+        if t_end < claim_s + 4.0:
+            out.append(f"`{name}` / {case}: a {t_end:.3g} s run is too short to judge the claims "
+                       f"(needs {claim_s + 4.0:g} s: {claim_s:g} s plus two reference periods).")
+            continue
+        m = _metrics(res.t, res.ref, res.pos, res.u, t_start=claim_s, band_m=band_m)[0]
         tc = m["convergence_time_s"]
         if tc is not None and tc > t_end - 2.0:
             tc = None  # entered the band only within the last period of the 0.5 Hz reference

@@ -464,11 +464,7 @@ def test_real_run_passes_and_writes_the_report(tmp_path, capsys):
 
 
 def test_real_single_channel_run(tmp_path, capsys):
-    import stewart.single_channel as sc
-
     _runner_or_skip()
-    if not hasattr(sc, "run_single_channel_scenario"):
-        pytest.skip("stewart.single_channel.run_single_channel_scenario has not landed yet")
     text = textwrap.dedent("""\
         kind = "single_channel"
         duration_s = 0.2
