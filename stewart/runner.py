@@ -10,8 +10,6 @@ a bad scenario fails before any simulation, with the file and key in the message
 
 from __future__ import annotations
 
-import dataclasses
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -23,7 +21,6 @@ from stewart.errors import ConfigError, ReachabilityError, ScenarioError, Simula
 from stewart.leg_control import platform_controllers
 from stewart.platform_model import load_platform
 from stewart.report import RunRecord, write_report
-from stewart.result import SimulationResult
 from stewart.scenario import Scenario
 from stewart.simulation import equilibrium_leg_forces, leg_references, simulate
 from stewart.trajectory import from_dict as trajectory_from_dict

@@ -111,7 +111,7 @@ class SingleLeg:
         out = np.empty((n_steps + 1, 6))
         us = np.empty(n_steps + 1)
         out[0] = y0
-        m, a1, a2, stroke = self.mass_kg, p.cap_area_m2, p.rod_area_m2, p.stroke_m
+        a1, a2, stroke = p.cap_area_m2, p.rod_area_m2, p.stroke_m
         for n in range(n_steps):
             t = n * dt
             u = float(u_cmd(t))
