@@ -155,7 +155,7 @@ def _run_and_report(args, scenario, names: list[str]) -> int:
         print(f"stewart: simulation failed: {exc}", file=sys.stderr)
         return EXIT_FAILED
     progress.close()
-    out = runner.write_outcome(outcome, out, overwrite=args.overwrite)
+    out = runner.write_outcome(outcome, out, overwrite=args.overwrite, figures=not args.no_figures)
     report = json.loads((out / "report.json").read_text())
     if outcome.failed or report.get("status") != "ok":
         code = EXIT_FAILED
@@ -306,6 +306,8 @@ def _parser() -> argparse.ArgumentParser:
         sp.add_argument("--seed", type=int, metavar="N", help="override the seed")
         sp.add_argument("--overwrite", action="store_true", help="replace an existing report folder")
         sp.add_argument("--quiet", action="store_true", help="no progress bar, no summary unless it fails")
+        sp.add_argument("--no-figures", action="store_true",
+                        help="skip the PNG plots (report.json, report.md and timeseries.npz only; for sweeps)")
         sp.add_argument("--video", action="store_true", help="also render video.mp4 (offscreen EGL)")
         video_options(sp)
 

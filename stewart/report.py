@@ -101,11 +101,7 @@ def _jsonable(obj):
 
 def _result_arrays(result: SimulationResult) -> dict[str, np.ndarray]:
     """The arrays `SimulationResult.save_npz` writes (same keys), so the formats cannot drift."""
-    buf = io.BytesIO()
-    result.save_npz(buf)
-    buf.seek(0)
-    with np.load(buf, allow_pickle=False) as data:
-        return {k: data[k] for k in data.files}
+    return result.npz_arrays()
 
 
 def _result_from_arrays(arrays: dict[str, np.ndarray]) -> SimulationResult:

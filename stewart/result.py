@@ -79,7 +79,8 @@ class SimulationResult:
         """Tracking error pos - ref [m], (N, C)."""
         return self.pos - self.ref
 
-    def save_npz(self, path: str | Path) -> None:
+    def npz_arrays(self) -> dict[str, np.ndarray]:
+        """The arrays (and the metadata as a JSON string) that `save_npz` writes."""
         arrays = {
             name: getattr(self, name)
             for name in REQUIRED_ARRAYS + OPTIONAL_ARRAYS
@@ -96,7 +97,10 @@ class SimulationResult:
             "wall_time_s": self.wall_time_s,
         }
         arrays["meta_json"] = np.array(json.dumps(meta))
-        np.savez_compressed(path, **arrays)
+        return arrays
+
+    def save_npz(self, path: str | Path) -> None:
+        np.savez_compressed(path, **self.npz_arrays())
 
     @classmethod
     def load_npz(cls, path: str | Path) -> "SimulationResult":

@@ -187,7 +187,7 @@ def _run_single_channel(prepared: Prepared, controllers: list[str], progress) ->
     return outcome
 
 
-def write_outcome(outcome: Outcome, out_dir: Path, *, overwrite: bool = False) -> Path:
+def write_outcome(outcome: Outcome, out_dir: Path, *, overwrite: bool = False, figures: bool = True) -> Path:
     scenario = outcome.prepared.scenario
     exp = scenario.expectations
     return write_report(
@@ -203,4 +203,5 @@ def write_outcome(outcome: Outcome, out_dir: Path, *, overwrite: bool = False) -
         scenario_text=scenario.text,
         model_info=outcome.prepared.model_info or None,
         findings=outcome.findings,
+        figures=figures,
     )
