@@ -12,6 +12,7 @@ import math
 import numpy as np
 
 from stewart.errors import ConfigError
+from stewart.quaternions import quat_conj, quat_mul  # noqa: F401 (re-exported)
 
 # Fraction of u_max at or above which a command counts as saturated (|u| >= 0.999 u_max).
 SATURATION_LEVEL = 0.999
@@ -99,26 +100,6 @@ def channel_metrics(
         )
         out.append(m)
     return out
-
-
-def quat_conj(q: np.ndarray) -> np.ndarray:
-    """Conjugate of quaternions wxyz (..., 4)."""
-    return q * np.array([1.0, -1.0, -1.0, -1.0])
-
-
-def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton product a * b of quaternions wxyz (..., 4)."""
-    aw, ax, ay, az = np.moveaxis(a, -1, 0)
-    bw, bx, by, bz = np.moveaxis(b, -1, 0)
-    return np.stack(
-        [
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ],
-        axis=-1,
-    )
 
 
 def quat_to_rotvec(q: np.ndarray) -> np.ndarray:

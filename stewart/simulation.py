@@ -28,6 +28,7 @@ from stewart.hydraulic_params import HydraulicParams
 from stewart.hydraulics import HydraulicLegs
 from stewart.kinematics import PlatformKinematics
 from stewart.recorder import Recorder
+from stewart.scenario import check_control_period
 from stewart.result import SimulationResult
 
 # MuJoCo warnings that mean the simulation can no longer be trusted.
@@ -57,14 +58,8 @@ def control_steps(physics_dt: float, control_dt: float) -> int:
     """Physics steps per control period; refuses a period that is not a whole multiple."""
     if not (math.isfinite(control_dt) and control_dt > 0):
         raise ConfigError(f"control period must be a finite number > 0 [s], got {control_dt!r}")
-    ratio = control_dt / physics_dt
-    n = round(ratio)
-    if n < 1 or abs(ratio - n) > 1e-9 * max(1.0, ratio):
-        raise ConfigError(
-            f"control period {control_dt:g} s is not a whole multiple of the physics timestep "
-            f"{physics_dt:g} s; use e.g. {max(1, n) * physics_dt:g} s"
-        )
-    return n
+    check_control_period(physics_dt, control_dt)
+    return round(control_dt / physics_dt)
 
 
 def leg_references(kinematics: PlatformKinematics, trajectory, t: np.ndarray, platform) -> LegReferences:

@@ -45,6 +45,7 @@ import pinocchio as pin
 from scipy.interpolate import CubicSpline
 
 from stewart.errors import ConfigError
+from stewart.quaternions import quat_mul
 
 AXES = ("x", "y", "z", "roll", "pitch", "yaw")
 AXIS_UNITS = ("m", "m", "m", "rad", "rad", "rad")
@@ -138,20 +139,6 @@ def _times(t: Any) -> np.ndarray:
 # --------------------------------------------------------------------------------------------
 # Vectorised SO(3) helpers (quaternions w, x, y, z)
 # --------------------------------------------------------------------------------------------
-
-
-def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    aw, ax, ay, az = np.moveaxis(a, -1, 0)
-    bw, bx, by, bz = np.moveaxis(b, -1, 0)
-    return np.stack(
-        [
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ],
-        axis=-1,
-    )
 
 
 def _quat_to_matrix(q: np.ndarray) -> np.ndarray:
@@ -357,7 +344,7 @@ class _Trajectory:
         return PoseSamples(
             t=t,
             position=p_home + d @ Rh.T,
-            quaternion=_quat_mul(qh, q_off),
+            quaternion=quat_mul(qh, q_off),
             linear_velocity=dd @ Rh.T,
             angular_velocity=w_off @ Rh.T,
             linear_acceleration=ddd @ Rh.T,
@@ -732,7 +719,7 @@ class Waypoints(_Trajectory):
         for k in range(K - 1):
             qa = quat[k]
             conj = qa * np.array([1.0, -1.0, -1.0, -1.0])
-            rel[k] = _quat_log(_quat_mul(conj, quat[k + 1]))  # w >= 0 by the sign fix: angle <= pi
+            rel[k] = _quat_log(quat_mul(conj, quat[k + 1]))  # w >= 0 by the sign fix: angle <= pi
         # Angular velocity on segment k (home frame) is u_k s'(t) with u_k = R_a w_k, constant
         # along the geodesic because R_a exp(s [w]x) w = R_a w.
         u = np.einsum("kjl,kl->kj", _quat_to_matrix(quat)[: max(K - 1, 1)], rel)
@@ -763,7 +750,7 @@ class Waypoints(_Trajectory):
         else:
             pa, dp, qa, w, ua = pos[k], pos[k + 1] - pos[k], quat[k], rel[k], u[k]
         s1, sd1, sdd1 = s[:, None], sd[:, None], sdd[:, None]
-        q_off = _quat_mul(qa, _quat_exp(s1 * w))
+        q_off = quat_mul(qa, _quat_exp(s1 * w))
         return self._compose(t, pa + s1 * dp, sd1 * dp, sdd1 * dp, q_off, sd1 * ua, sdd1 * ua)
 
     @property
