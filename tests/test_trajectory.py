@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 import pinocchio as pin
@@ -387,17 +386,19 @@ def test_accelerations_match_pinocchio_free_flyer_convention():
         assert np.allclose(acc[3:], s.angular_acceleration[i], atol=1e-7)
 
 
-def test_vectorised_20000_samples_fast():
+def test_vectorised_20000_samples_match_one_by_one():
+    # Speed is measured by benchmarks, not asserted here (timed tests are flaky on shared
+    # machines); what must hold is that the vectorised path is the same as sampling one by one.
     t = np.linspace(0, 100, 20000)
     trs = [_sines(1.0), _steps(), Waypoints(**HOME, times_s=WP_T, positions=WP_P, rpy=WP_RPY),
            Chirp(amplitude={"z": 0.01, "pitch": 0.02}, f0_hz=0.1, f1_hz=5, duration_s=100)]
     for tr in trs:
-        tr.sample(t)
-        t0 = time.perf_counter()
         s = tr.sample(t)
-        dt = time.perf_counter() - t0
         assert len(s) == 20000 and s.pose7.shape == (20000, 7)
-        assert dt < 0.25, f"{type(tr).__name__}: {dt * 1e3:.1f} ms for 20000 samples"
+        for i in (0, 7777, 19999):
+            one = tr.sample(t[i : i + 1])
+            assert np.allclose(one.pose7[0], s.pose7[i], rtol=0, atol=1e-12)
+            assert np.allclose(one.twist(0), s.twist(i), rtol=0, atol=1e-12)
 
 
 def test_samples_are_read_only_and_pose_helpers():
