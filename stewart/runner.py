@@ -48,10 +48,7 @@ def _platform_kwargs(scenario: Scenario) -> dict:
     kwargs = dict(scenario.platform)
     if scenario.physics_dt_s is not None:
         kwargs["timestep_s"] = scenario.physics_dt_s
-    h = scenario.hydraulics
-    # Friction lives in the slide joints (viscous: damping, Coulomb: frictionloss), from the TRUE plant.
-    kwargs["slide_damping_n_s_per_m"] = h.viscous_friction_n_s_per_m
-    kwargs["slide_frictionloss_n"] = h.coulomb_friction_n
+    # (The true plant's seal friction is put into the slide joints by `simulate` for each run.)
     return kwargs
 
 
@@ -201,7 +198,7 @@ def write_outcome(outcome: Outcome, out_dir: Path, *, overwrite: bool = False, f
         band_m=exp.band_m,
         overwrite=overwrite,
         scenario_text=scenario.text,
-        model_info=outcome.prepared.model_info or None,
+        model_info=outcome.prepared.model_info if outcome.prepared.platform is not None else None,
         findings=outcome.findings,
         figures=figures,
     )

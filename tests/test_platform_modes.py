@@ -11,9 +11,10 @@ from stewart.hydraulic_params import HydraulicParams
 from stewart.modal import analytic_platform_modes, free_response_frequency, simulated_platform_modes
 from stewart.platform_model import load_platform
 
-# Stribeck excess off (static = Coulomb friction) and no MuJoCo frictionloss: the analytic modes
-# are those of the oil springs, and small-signal friction would make the response nonlinear.
-PARAMS = HydraulicParams().replace(static_friction_n=HydraulicParams().coulomb_friction_n)
+# No Coulomb or Stribeck friction (the simulation puts Coulomb friction into the slides'
+# frictionloss): the analytic modes are those of the oil springs, and small-signal friction would
+# make the response nonlinear. Viscous friction stays (it only damps).
+PARAMS = HydraulicParams().replace(coulomb_friction_n=0.0, static_friction_n=0.0)
 
 
 def _platform(dt=None):
