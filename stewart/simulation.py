@@ -150,29 +150,34 @@ def simulate(
     t = np.arange(n_rows) * control_dt
     refs = leg_references(kinematics, trajectory, t, platform)
 
-    slide_q = np.ascontiguousarray(platform.slide_qpos_adr, dtype=np.int64)
-    slide_v = np.ascontiguousarray(platform.slide_dof_adr, dtype=np.int64)
+    if not np.array_equal(np.asarray(platform.actuator_ids), np.arange(6)) or model.nu != 6:
+        raise ConfigError("the model's actuators must be the six leg forces, in leg order")
+    slide_v = np.asarray(platform.slide_dof_adr)
     # The true plant's seal friction lives in the slide joints (viscous: damping, integrated
     # implicitly; Coulomb: frictionloss); set it for this run and restore the shared model after.
     saved_friction = (model.dof_damping[slide_v].copy(), model.dof_frictionloss[slide_v].copy())
     model.dof_damping[slide_v] = hydraulics.viscous_friction_n_s_per_m
     model.dof_frictionloss[slide_v] = hydraulics.coulomb_friction_n
     try:
-        return _run(platform, model, trajectory, controller, kinematics, refs, t, n_rows, substeps,
-                    physics_dt, control_dt, hydraulics, disturbances, seed, progress, slide_q, slide_v)
+        return _run(platform, controller, refs, substeps, hydraulics, disturbances, seed, progress)
     finally:
         model.dof_damping[slide_v], model.dof_frictionloss[slide_v] = saved_friction
 
 
-def _run(platform, model, trajectory, controller, kinematics, refs, t, n_rows, substeps, physics_dt,
-         control_dt, hydraulics, disturbances, seed, progress, slide_q, slide_v) -> SimulationResult:
-    """The loop of `simulate` (arguments validated there)."""
+def _run(platform, controller, refs: LegReferences, substeps: int, hydraulics, disturbances, seed,
+         progress) -> SimulationResult:
+    """The loop of `simulate` (arguments validated there); one row per control instant refs.t."""
+    model = platform.model
+    physics_dt = float(model.opt.timestep)
+    control_dt = physics_dt * substeps
+    t = refs.t
+    n_rows = len(t)
+    slide_q = np.ascontiguousarray(platform.slide_qpos_adr, dtype=np.int64)
+    slide_v = np.ascontiguousarray(platform.slide_dof_adr, dtype=np.int64)
     data = mujoco.MjData(model)
     platform.assemble(data, refs.pose[0])
     static_force = equilibrium_leg_forces(platform, data)
 
-    if not np.array_equal(np.asarray(platform.actuator_ids), np.arange(6)) or model.nu != 6:
-        raise ConfigError("the model's actuators must be the six leg forces, in leg order")
     retracted = platform.retracted_length_m
     legs = HydraulicLegs(hydraulics, n_legs=6)
     x0 = data.qpos[slide_q].copy()
