@@ -20,6 +20,7 @@ from stewart.hydraulic_params import HydraulicParams
 from stewart.hydraulics import HydraulicLegs
 from stewart.leg_control import platform_controllers
 from stewart.platform_model import load_platform
+from stewart.recorder import Recorder
 from stewart.simulation import equilibrium_leg_forces, simulate
 from stewart.trajectory import SumOfSines
 
@@ -75,6 +76,19 @@ def main(argv=None) -> None:
     hyd_us = _median_time(hydraulics_only, args.repeat) / n_steps * 1e6
     print(f"{'hydraulics kernel (6 legs)':<34}{hyd_us:8.2f} us/step   {hyd_us / bare_us:.2f}x")
 
+    rec = Recorder(n_steps, 6, model.nq, model.nv)
+    n_connect = int(np.sum(model.eq_type == mujoco.mjtEq.mjEQ_CONNECT))
+    sq = np.ascontiguousarray(platform.slide_qpos_adr, dtype=np.int64)
+    sv = np.ascontiguousarray(platform.slide_dof_adr, dtype=np.int64)
+
+    def record_only():
+        for k in range(n_steps):
+            rec.record(k, data, n_connect, legs.state, force, sq, sv, platform.retracted_length_m,
+                       platform.free_qpos_adr)
+
+    rec_us = _median_time(record_only, args.repeat) / n_steps * 1e6
+    print(f"{'recorder, one row':<34}{rec_us:8.2f} us/step   {rec_us / bare_us:.2f}x")
+
     trajectory = SumOfSines(components={"z": [(0.1, 0.5, 0.0)]},
                             home_position=platform.home_position,
                             home_quaternion=platform.home_quaternion)
@@ -89,6 +103,12 @@ def main(argv=None) -> None:
 
         ctrl_us = _median_time(controller_only, args.repeat) / n_steps * 1e6
 
+        def compute_only():  # what the loop calls: the law without input checks
+            for k in range(n_steps):
+                ctrl.compute(k * dt, xr, zeros, zeros, xr, zeros)
+
+        compute_us = _median_time(compute_only, args.repeat) / n_steps * 1e6
+
         loop_times = []
 
         def full():
@@ -99,6 +119,7 @@ def main(argv=None) -> None:
         loop_us = statistics.median(loop_times) / n_steps * 1e6
         setup_ms = (full_us - loop_us) * n_steps / 1e3
         print(f"{name + ' update alone (validated)':<34}{ctrl_us:8.2f} us/step   {ctrl_us / bare_us:.2f}x")
+        print(f"{name + ' compute alone (loop path)':<34}{compute_us:8.2f} us/step   {compute_us / bare_us:.2f}x")
         print(f"{'loop, ' + name:<34}{loop_us:8.2f} us/step   {loop_us / bare_us:.2f}x")
         print(f"{'  + setup (IK, statics, hold)':<34}{setup_ms:8.1f} ms/run    "
               f"(whole call {full_us / bare_us:.2f}x)")
