@@ -32,6 +32,7 @@ class Prepared:
     platform: object | None = None
     trajectory: object | None = None
     static_force: np.ndarray | None = None
+    kinematics: object | None = None  # PlatformKinematics, built once and shared by every run
     model_info: dict = field(default_factory=dict)
 
 
@@ -90,6 +91,7 @@ def prepare(scenario: Scenario) -> Prepared:
         platform=platform,
         trajectory=trajectory,
         static_force=static,
+        kinematics=kin,
         model_info={k: (list(v) if isinstance(v, (tuple, np.ndarray)) else v) for k, v in kwargs.items()},
     )
     for name in (scenario.controller.name,):
@@ -129,6 +131,7 @@ def run_prepared(prepared: Prepared, controllers: list[str], *, progress=None) -
                 control_dt_s=scenario.control_dt_s,
                 disturbances=scenario.disturbances,
                 seed=scenario.seed,
+                kinematics=prepared.kinematics,
                 progress=progress,
             )
         except SimulationError as exc:
