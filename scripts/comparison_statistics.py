@@ -2,13 +2,16 @@
 plants, side by side on the same drawn plants, as statistics (docs/sweeps.md "The main comparison").
 
     python scripts/comparison_statistics.py --out runs/comparison [--draws 100] [--workers N]
+        [--motions six_dof_sine,fast_roll_heave] [--duration S] [--jobs 2] [tuning budget options]
 
 1. For each controller: `stewart tune six_dof_sine heave_chirp --controller NAME --plants
    comparison_train --draws TRAIN --test fast_roll_heave --seeds SEEDS --duration TUNE_S` into
-   OUT/tuned/NAME (skipped when OUT/tuned/NAME/tune.json exists: the script resumes).
-2. OUT/comparison_tuned.toml: the bundled `comparison` sweep with each controller twice, its
-   defaults and `NAME@tuned/NAME/sweep_params.toml` (the same plants: a paired comparison).
-3. `stewart sweep OUT/comparison_tuned.toml --out OUT/sweep --draws DRAWS` (resumes).
+   OUT/tuned/NAME (skipped when OUT/tuned/NAME/tune.json exists: the script resumes); --jobs
+   controllers are tuned at once, each in its own process.
+2. OUT/comparison_tuned.toml: the bundled `comparison` sweep (its motions, or --motions) with each
+   controller twice, its defaults and `NAME@tuned/NAME/sweep_params.toml` (the same plants: a
+   paired comparison).
+3. `stewart sweep OUT/comparison_tuned.toml --out OUT/sweep --draws DRAWS [--duration S]` (resumes).
 4. The markdown table from OUT/sweep/summary.json on stdout and in OUT/table.md: per motion and
    controller, the worst-leg RMS median and p95 with bootstrap 95 % intervals, default | tuned,
    the failure and saturation rates, and the tuned-beats-default paired win rate.
@@ -21,6 +24,7 @@ import json
 import re
 import sys
 import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 CONTROLLERS = ("afsmc", "pff", "pid", "smc", "cascade", "arc")
@@ -35,31 +39,40 @@ def _cli(argv: list[str]) -> int:
     return cli.main(argv)
 
 
+def _tune_one(name: str, out: Path, args) -> int:
+    folder = out / "tuned" / name
+    argv = ["tune", *TRAIN, "--controller", name, "--plants", "comparison_train", "--draws", str(args.train_draws),
+            "--test-draws", str(args.train_draws), "--seeds", str(args.seeds), "--trials-per-gain",
+            str(args.trials_per_gain), "--duration", str(args.tune_duration), "--out", str(folder), "--quiet"]
+    for t in TEST:
+        argv += ["--test", t]
+    return _cli(argv)
+
+
 def tune_all(out: Path, args) -> None:
-    for name in CONTROLLERS:
-        folder = out / "tuned" / name
-        if (folder / "tune.json").is_file():
-            continue
-        argv = ["tune", *TRAIN, "--controller", name, "--plants", "comparison_train", "--draws", str(args.train_draws),
-                "--test-draws", str(args.train_draws), "--seeds", str(args.seeds), "--trials-per-gain",
-                str(args.trials_per_gain), "--duration", str(args.tune_duration), "--out", str(folder), "--quiet"]
-        for t in TEST:
-            argv += ["--test", t]
-        code = _cli(argv)
-        if code != 0:
-            raise SystemExit(f"stewart tune {name} exited {code}")
+    todo = [n for n in args.controllers if not (out / "tuned" / n / "tune.json").is_file()]
+    with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
+        codes = dict(zip(todo, pool.map(_tune_one, todo, [out] * len(todo), [args] * len(todo))))
+    bad = {n: c for n, c in codes.items() if c != 0}
+    if bad:
+        raise SystemExit(f"stewart tune exited {bad}")
 
 
-def sweep_file(out: Path) -> Path:
+def sweep_file(out: Path, controllers, motions: list[str] | None, tuned: bool) -> Path:
+    """The bundled comparison sweep with the tuned gains beside the defaults and/or other motions."""
     from stewart.assets import sweeps_dir
 
     text = (sweeps_dir() / "comparison.toml").read_text()
     labels = []
-    for name in CONTROLLERS:
-        labels += [f'"{name}"', f'"{name}@tuned/{name}/sweep_params.toml"']
+    for name in controllers:
+        labels += [f'"{name}"'] + ([f'"{name}@tuned/{name}/sweep_params.toml"'] if tuned else [])
     text, n = re.subn(r"^controllers = \[.*\]$", f"controllers = [{', '.join(labels)}]", text, flags=re.M)
-    text = re.sub(r'^name = ".*"$', 'name = "comparison_tuned"', text, flags=re.M)
     assert n == 1, "the bundled comparison sweep has one controllers line"
+    if motions:
+        text, n = re.subn(r"^scenarios = \[.*\]$", "scenarios = [" + ", ".join(f'"{m}"' for m in motions) + "]",
+                          text, flags=re.M)
+        assert n == 1, "the bundled comparison sweep has one scenarios line"
+    text = re.sub(r'^name = ".*"$', 'name = "comparison_tuned"', text, flags=re.M)
     path = out / "comparison_tuned.toml"
     path.write_text(text)
     return path
@@ -111,29 +124,34 @@ def main() -> None:
     ap.add_argument("--trials-per-gain", type=int, default=10, help="tuning budget per gain and seed (default 10)")
     ap.add_argument("--tune-duration", type=float, default=6.0, help="tuning runs' length [s] (default 6)")
     ap.add_argument("--workers", type=int, help="sweep workers (default: one per core)")
+    ap.add_argument("--jobs", type=int, default=1, help="controllers tuned at once, one process each (default 1)")
+    ap.add_argument("--motions", help="comma list of the comparison's motions (default: the bundled sweep's four)")
+    ap.add_argument("--duration", type=float, help="comparison runs' length [s] (default: each motion's own)")
     ap.add_argument("--skip-tuning", action="store_true", help="only the defaults (no tuned column)")
+    ap.add_argument("--controllers", default=",".join(CONTROLLERS), help="comma list (default: all six)")
     args = ap.parse_args()
+    args.controllers = args.controllers.split(",")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     started = time.time()
     if not args.skip_tuning:
         tune_all(out, args)
-        path = sweep_file(out)
-    else:
-        from stewart.assets import sweeps_dir
-
-        path = sweeps_dir() / "comparison.toml"
+    motions = args.motions.split(",") if args.motions else None
+    path = sweep_file(out, args.controllers, motions, tuned=not args.skip_tuning)
     tuned_s = time.time() - started
     argv = ["sweep", str(path), "--out", str(out / "sweep"), "--draws", str(args.draws), "--quiet"]
     if (out / "sweep").exists():
         argv.append("--resume")
     if args.workers:
         argv += ["--workers", str(args.workers)]
+    if args.duration:
+        argv += ["--duration", str(args.duration)]
     code = _cli(argv)
     if code != 0:
         raise SystemExit(f"stewart sweep exited {code}")
     summary = json.loads((out / "sweep" / "summary.json").read_text())
-    text = table(summary) + (f"\nWall time: tuning {tuned_s / 60:.1f} min, sweep "
+    text = table(summary) + (f"\nCommand: python scripts/comparison_statistics.py {' '.join(sys.argv[1:])}\n"
+                             f"Wall time: tuning {tuned_s / 60:.1f} min, sweep "
                              f"{(time.time() - started - tuned_s) / 60:.1f} min.\n")
     (out / "table.md").write_text(text)
     print(text)
