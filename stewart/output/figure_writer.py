@@ -118,6 +118,7 @@ class Figures:
         self.complete = True
         self._children = []
         (self.folder / FIGURES_DIR).mkdir(exist_ok=True)
+        self._before = set((self.folder / FIGURES_DIR).glob("*.png"))
         workers = default_workers() if workers is None else workers
         ctx = _fork_context() if workers > 0 and self.jobs else None
         if ctx is None:
@@ -136,10 +137,27 @@ class Figures:
             if proc.is_alive():
                 proc.terminate()
             proc.join(timeout=2.0)
+            self._drain(conn)  # pages a child finished while the parent was deciding to stop
             conn.close()
         self._children = []
         for part in (self.folder / FIGURES_DIR).glob(".*.png.part"):
             part.unlink(missing_ok=True)
+
+    def _drain(self, conn) -> None:
+        try:
+            while conn.poll():
+                kind, index, payload = conn.recv()
+                if kind == "done":
+                    self.done[index] = payload
+        except (EOFError, OSError):
+            pass
+
+    def _remove_unlisted(self) -> None:
+        """A child ended between writing a page and reporting it leaves a page no report lists:
+        removed, so that the folder holds exactly what report.json names."""
+        listed = {self.folder / rel for rels in self.done.values() for rel in rels}
+        for page in set((self.folder / FIGURES_DIR).glob("*.png")) - self._before - listed:
+            page.unlink(missing_ok=True)
 
     def wait(self, progress=None, should_stop=None) -> dict[str, list[str]]:
         """Wait for the pages (rendering here what no child did); {report key: [relative paths]}.
@@ -173,6 +191,8 @@ class Figures:
             self.done[index] = _render(self.folder, self.runs, job, self.band_m, self.t_start)
             if progress is not None:
                 progress(len(self.done), total)
+        if not self.complete:
+            self._remove_unlisted()
         out: dict[str, list[str]] = {}
         for index, (key, _, _) in enumerate(self.jobs):
             out.setdefault(key, []).extend(self.done.get(index, []))

@@ -42,7 +42,6 @@ from stewart.core.rotations import quat_conj, quat_mul, quat_to_rotvec
 from stewart.output.folders import FREQRESP, write_atomically
 from stewart.scenario.plan import prepare
 from stewart.scenario.schema import DEFAULT_PHYSICS_DT_S, MAX_MEMORY_BYTES, memory_estimate_bytes
-from stewart.sim.loop import simulate
 
 __all__ = ["DOFS", "MAX_LINES", "SCHEMA", "analyse", "check_request", "design_multisine", "figures_of_merit",
            "frequency_response", "write_freqresp"]
@@ -206,10 +205,7 @@ def frequency_response(scenario, controllers, dofs=DOFS, *, f_min: float = 0.1, 
         for name in controllers:
             ctrl = plan.controller(name, params.get(name, plan.controller_params(name)))
             try:
-                r = simulate(plan.platform, plan.trajectory, ctrl, duration_s=duration,
-                             hydraulics=sc.hydraulics, control_dt_s=plan.control_dt_s,
-                             disturbances=sc.disturbances, seed=sc.seed, references=plan.references,
-                             hold_forces_n=plan.hold_forces_n)
+                r = plan.simulate(ctrl, duration_s=duration)
             except SimulationError as exc:
                 out["controllers"][name]["dofs"][dof] = {"error": str(exc)}
                 continue

@@ -34,7 +34,7 @@ from stewart.physics.platform_model import Platform, load_platform
 from stewart.scenario.feasibility import check_hold_point, check_payload_changes
 from stewart.scenario.schema import DEFAULT_SINGLE_CHANNEL_DT_S, Scenario
 from stewart.sim.leg_control import leg_defaults, nominal_hydraulic_leg, nominal_leg_plant
-from stewart.sim.loop import equilibrium_leg_forces
+from stewart.sim.loop import equilibrium_leg_forces, simulate
 from stewart.sim.references import LegReferences, control_times, leg_references, reference_forces
 from stewart.sim.timing import check_control_period, latency_steps
 
@@ -100,6 +100,27 @@ class RunPlan:
         except (ParameterError, ConfigError, TypeError) as exc:
             key = "controller.params" if params else "controller"
             raise ScenarioError(str(exc), path=scenario.path, key=key) from None
+
+
+    def simulate(self, controller, *, duration_s: float | None = None, disturbances=None, progress=None,
+                 should_stop=None):
+        """One run of `controller` on this plan's TRUE plant: the one place a plan becomes a
+        stewart.sim.loop.simulate call, so that every command (run, compare, sweep, tune, freqresp,
+        qualify, omct, the stability battery) simulates the same plant: the scenario's hydraulics
+        and every plant model ([valve] [oil] [supply] [cushion] [hose] [oil_temperature]), the control
+        latency, the disturbances and seed, the plan's references and hold forces.
+
+        duration_s [s]: the scenario's when None; disturbances: the scenario's when None."""
+        sc = self.scenario
+        return simulate(
+            self.platform, self.trajectory, controller,
+            duration_s=sc.duration_s if duration_s is None else duration_s,
+            hydraulics=sc.hydraulics, control_dt_s=self.control_dt_s,
+            disturbances=sc.disturbances if disturbances is None else disturbances, seed=sc.seed,
+            references=self.references, hold_forces_n=self.hold_forces_n,
+            progress=progress, should_stop=should_stop, control_latency_s=self.control_latency_s,
+            valve=sc.valve, oil=sc.oil, supply=sc.supply, cushion=sc.cushion, hose=sc.hose,
+            oil_temperature=sc.oil_temperature)
 
 
 def _platform_kwargs(scenario: Scenario) -> dict:

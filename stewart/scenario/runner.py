@@ -19,7 +19,6 @@ from stewart.core.errors import SimulationError
 from stewart.output.metrics import judge_run
 from stewart.output.report import RunRecord, write_report
 from stewart.scenario.plan import RunPlan, prepare
-from stewart.sim.loop import simulate
 
 __all__ = [
     "Outcome",
@@ -81,27 +80,7 @@ def run_prepared(prepared: RunPlan, controllers: list[str], *, progress=None, sh
         params = prepared.controller_params(name)
         ctrl = prepared.controller(name, params)
         try:
-            result = simulate(
-                prepared.platform,
-                prepared.trajectory,
-                ctrl,
-                duration_s=scenario.duration_s,
-                hydraulics=scenario.hydraulics,
-                control_dt_s=prepared.control_dt_s,
-                disturbances=scenario.disturbances,
-                seed=scenario.seed,
-                references=prepared.references,
-                hold_forces_n=prepared.hold_forces_n,
-                progress=progress,
-                should_stop=should_stop,
-                control_latency_s=prepared.control_latency_s,
-                valve=scenario.valve,
-                oil=scenario.oil,
-                supply=scenario.supply,
-                cushion=scenario.cushion,
-                hose=scenario.hose,
-                oil_temperature=scenario.oil_temperature,
-            )
+            result = prepared.simulate(ctrl, progress=progress, should_stop=should_stop)
         except SimulationError as exc:
             result = exc.partial
             outcome.failed = True

@@ -50,7 +50,6 @@ from stewart.scenario.tune_study import (
     study_record,
 )
 from stewart.sim.disturbances import Disturbances, WrenchPulse
-from stewart.sim.loop import simulate
 
 __all__ = [
     "OBJECTIVE",
@@ -115,10 +114,8 @@ class Tuning:
 def _run(plan, name, params, duration_s=None, disturbances=None, should_stop=None):
     sc = plan.scenario
     ctrl = plan.controller(name, params)
-    r = simulate(plan.platform, plan.trajectory, ctrl, duration_s=duration_s or sc.duration_s,
-                 hydraulics=sc.hydraulics, control_dt_s=plan.control_dt_s,
-                 disturbances=disturbances or sc.disturbances, seed=sc.seed,
-                 references=plan.references, hold_forces_n=plan.hold_forces_n, should_stop=should_stop)
+    r = plan.simulate(ctrl, duration_s=duration_s or sc.duration_s, disturbances=disturbances,
+                      should_stop=should_stop)
     if should_stop is not None and should_stop():
         raise TrialStopped()
     return r, ctrl

@@ -44,7 +44,6 @@ from stewart.scenario.plan import prepare
 from stewart.scenario.qualify import analysis
 from stewart.scenario.qualify.battery import dof_envelope, quiet_scenario
 from stewart.scenario.schema import MAX_MEMORY_BYTES, memory_estimate_bytes
-from stewart.sim.loop import simulate
 
 __all__ = ["SCHEMA", "OmctPlan", "OmctRun", "plan_omct", "run_omct"]
 
@@ -175,11 +174,7 @@ def _one(p: OmctPlan, run: OmctRun, should_stop):
     except ScenarioError as exc:
         return {"error": str(exc)}
     try:
-        r = simulate(plan.platform, plan.trajectory, plan.controller(p.controller), duration_s=run.duration_s,
-                     hydraulics=sc.hydraulics, control_dt_s=plan.control_dt_s, disturbances=sc.disturbances,
-                     seed=sc.seed, references=plan.references, hold_forces_n=plan.hold_forces_n,
-                     should_stop=should_stop, control_latency_s=plan.control_latency_s, valve=sc.valve, oil=sc.oil,
-                     supply=sc.supply)
+        r = plan.simulate(plan.controller(p.controller), duration_s=run.duration_s, should_stop=should_stop)
     except SimulationError as exc:
         return {"error": f"the simulation failed: {exc}"}
     if r.status == "interrupted":

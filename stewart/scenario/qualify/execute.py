@@ -14,7 +14,6 @@ from stewart.scenario.freqresp import DOFS
 from stewart.scenario.plan import prepare
 from stewart.scenario.qualify import analysis, measure
 from stewart.scenario.qualify import battery as battery_mod
-from stewart.sim.loop import simulate
 
 __all__ = ["SCHEMA", "run_battery"]
 
@@ -32,11 +31,7 @@ def _simulate(b, run, trajectory, should_stop):
     except ScenarioError as exc:
         return {"error": str(exc)}, None
     try:
-        r = simulate(plan.platform, plan.trajectory, plan.controller(b.controller), duration_s=run.duration_s,
-                     hydraulics=sc.hydraulics, control_dt_s=plan.control_dt_s, disturbances=sc.disturbances,
-                     seed=sc.seed, references=plan.references, hold_forces_n=plan.hold_forces_n,
-                     should_stop=should_stop, control_latency_s=plan.control_latency_s, valve=sc.valve, oil=sc.oil,
-                     supply=sc.supply)
+        r = plan.simulate(plan.controller(b.controller), duration_s=run.duration_s, should_stop=should_stop)
     except SimulationError as exc:
         return {"error": f"the simulation failed: {exc}"}, None
     return plan, r
