@@ -8,13 +8,15 @@ plants, side by side on the same drawn plants, as statistics (docs/sweeps.md "Th
    comparison_train --draws TRAIN --test fast_roll_heave --seeds SEEDS --duration TUNE_S` into
    OUT/tuned/NAME (skipped when OUT/tuned/NAME/tune.json exists: the script resumes); --jobs
    controllers are tuned at once, each in its own process.
-2. OUT/comparison_tuned.toml: the bundled `comparison` sweep (its motions, or --motions) with each
-   controller twice, its defaults and `NAME@tuned/NAME/sweep_params.toml` (the same plants: a
-   paired comparison).
-3. `stewart sweep OUT/comparison_tuned.toml --out OUT/sweep --draws DRAWS [--duration S]` (resumes).
-4. The markdown table from OUT/sweep/summary.json on stdout and in OUT/table.md: per motion and
-   controller, the worst-leg RMS median and p95 with bootstrap 95 % intervals, default | tuned,
-   the failure and saturation rates, and the tuned-beats-default paired win rate.
+2. For each motion (the bundled `comparison` sweep's four, or --motions) in turn:
+   OUT/comparison_tuned-MOTION.toml, the bundled sweep on that motion with each controller twice,
+   its defaults and `NAME@tuned/NAME/sweep_params.toml` (the same plants: a paired comparison), and
+   `stewart sweep OUT/comparison_tuned-MOTION.toml --out OUT/sweep-MOTION --draws DRAWS [--duration S]`
+   (resumes). One sweep per motion, so that a run stopped after some motions keeps their table.
+3. After each motion, OUT/table.md (and stdout at the end): per motion and controller, the
+   worst-leg RMS median and p95 with bootstrap 95 % intervals, default | tuned, the failure and
+   saturation rates, the tuned-beats-default paired win rate, the command and the wall times
+   (OUT/wall.json keeps them over resumed invocations).
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ from pathlib import Path
 CONTROLLERS = ("afsmc", "pff", "pid", "smc", "cascade", "arc")
 TRAIN = ("six_dof_sine", "heave_chirp")
 TEST = ("fast_roll_heave",)
+COMPARISON_MOTIONS = ("six_dof_sine", "fast_roll_heave", "heave_chirp", "flight_manoeuvre")  # sweeps/comparison.toml
 
 
 def _cli(argv: list[str]) -> int:
@@ -58,7 +61,7 @@ def tune_all(out: Path, args) -> None:
         raise SystemExit(f"stewart tune exited {bad}")
 
 
-def sweep_file(out: Path, controllers, motions: list[str] | None, tuned: bool) -> Path:
+def sweep_file(out: Path, controllers, motions: list[str], tuned: bool) -> Path:
     """The bundled comparison sweep with the tuned gains beside the defaults and/or other motions."""
     from stewart.assets import sweeps_dir
 
@@ -68,12 +71,12 @@ def sweep_file(out: Path, controllers, motions: list[str] | None, tuned: bool) -
         labels += [f'"{name}"'] + ([f'"{name}@tuned/{name}/sweep_params.toml"'] if tuned else [])
     text, n = re.subn(r"^controllers = \[.*\]$", f"controllers = [{', '.join(labels)}]", text, flags=re.M)
     assert n == 1, "the bundled comparison sweep has one controllers line"
-    if motions:
-        text, n = re.subn(r"^scenarios = \[.*\]$", "scenarios = [" + ", ".join(f'"{m}"' for m in motions) + "]",
-                          text, flags=re.M)
-        assert n == 1, "the bundled comparison sweep has one scenarios line"
-    text = re.sub(r'^name = ".*"$', 'name = "comparison_tuned"', text, flags=re.M)
-    path = out / "comparison_tuned.toml"
+    text, n = re.subn(r"^scenarios = \[.*\]$", "scenarios = [" + ", ".join(f'"{m}"' for m in motions) + "]",
+                      text, flags=re.M)
+    assert n == 1, "the bundled comparison sweep has one scenarios line"
+    name = "comparison_tuned-" + "-".join(motions)
+    text = re.sub(r'^name = ".*"$', f'name = "{name}"', text, flags=re.M)
+    path = out / f"{name}.toml"
     path.write_text(text)
     return path
 
@@ -91,17 +94,17 @@ def _pct(p: dict | None) -> str:
     return f"{100 * p['rate']:.0f} % [{100 * p['ci'][0]:.0f}, {100 * p['ci'][1]:.0f}]"
 
 
-def table(summary: dict) -> str:
-    metric = summary["error_metric"]
-    lines = [f"Worst-leg RMS [mm] over {summary['draws']} drawn plants per motion (median and p95 with bootstrap 95 % "
+def table(summaries: list[dict], controllers=CONTROLLERS) -> str:
+    metric = summaries[0]["error_metric"]
+    lines = [f"Worst-leg RMS [mm] over {summaries[0]['draws']} drawn plants per motion (median and p95 with bootstrap 95 % "
              "intervals; failure and saturation > 1 % shares and the paired win rate with Wilson 95 % intervals). "
              f"Error metric `{metric}`; defaults | tuned over plants (comparison_train, other plants).", "",
              "| motion | controller | median default | median tuned | p95 default | p95 tuned | failed default / tuned | "
              "saturated > 1 % default / tuned | tuned beats default |",
              "|---|---|---|---|---|---|---|---|---|"]
-    for sc, entry in summary["scenarios"].items():
+    for sc, entry in ((k, v) for summary in summaries for k, v in summary["scenarios"].items()):
         ctrl = entry["controllers"]
-        for name in CONTROLLERS:
+        for name in controllers:
             tuned = f"{name}@tuned/{name}/sweep_params.toml"
             d, t = ctrl.get(name), ctrl.get(tuned)
             if d is None:
@@ -133,27 +136,40 @@ def main() -> None:
     args.controllers = args.controllers.split(",")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    wall_path = out / "wall.json"  # wall time of each step, kept over resumed invocations
+    wall = json.loads(wall_path.read_text()) if wall_path.is_file() else {"sweep_s": {}}
     started = time.time()
-    if not args.skip_tuning:
+    if not args.skip_tuning and not all((out / "tuned" / n / "tune.json").is_file() for n in args.controllers):
         tune_all(out, args)
-    motions = args.motions.split(",") if args.motions else None
-    path = sweep_file(out, args.controllers, motions, tuned=not args.skip_tuning)
-    tuned_s = time.time() - started
-    argv = ["sweep", str(path), "--out", str(out / "sweep"), "--draws", str(args.draws), "--quiet"]
-    if (out / "sweep").exists():
-        argv.append("--resume")
-    if args.workers:
-        argv += ["--workers", str(args.workers)]
-    if args.duration:
-        argv += ["--duration", str(args.duration)]
-    code = _cli(argv)
-    if code != 0:
-        raise SystemExit(f"stewart sweep exited {code}")
-    summary = json.loads((out / "sweep" / "summary.json").read_text())
-    text = table(summary) + (f"\nCommand: python scripts/comparison_statistics.py {' '.join(sys.argv[1:])}\n"
-                             f"Wall time: tuning {tuned_s / 60:.1f} min, sweep "
-                             f"{(time.time() - started - tuned_s) / 60:.1f} min.\n")
-    (out / "table.md").write_text(text)
+        wall["tuning_s"] = wall.get("tuning_s", 0.0) + time.time() - started
+        wall_path.write_text(json.dumps(wall, indent=1))
+    # One sweep per motion (OUT/sweep-MOTION): each finished motion is in table.md even when a later
+    # one is stopped; the same plants (draws 0..DRAWS-1 of the sweep's seed) for every motion.
+    motions = args.motions.split(",") if args.motions else list(COMPARISON_MOTIONS)
+    summaries = []
+    for motion in motions:
+        path = sweep_file(out, args.controllers, [motion], tuned=not args.skip_tuning)
+        folder = out / f"sweep-{motion}"
+        argv = ["sweep", str(path), "--out", str(folder), "--draws", str(args.draws), "--quiet"]
+        if folder.exists():
+            argv.append("--resume")
+        if args.workers:
+            argv += ["--workers", str(args.workers)]
+        if args.duration:
+            argv += ["--duration", str(args.duration)]
+        t0 = time.time()
+        code = _cli(argv)
+        if code != 0:
+            raise SystemExit(f"stewart sweep exited {code}")
+        wall["sweep_s"][motion] = wall["sweep_s"].get(motion, 0.0) + time.time() - t0
+        wall_path.write_text(json.dumps(wall, indent=1))
+        summaries.append(json.loads((folder / "summary.json").read_text()))
+        tuning = f"tuning {wall['tuning_s'] / 60:.1f} min, " if "tuning_s" in wall else ""
+        text = table(summaries, args.controllers) + (
+            f"\nCommand: python scripts/comparison_statistics.py {' '.join(sys.argv[1:])}\n"
+            f"Wall time: {tuning}sweeps " + ", ".join(f"{m} {v / 60:.1f} min" for m, v in wall["sweep_s"].items())
+            + f" ({time.strftime('%Y-%m-%d', time.gmtime())}).\n")
+        (out / "table.md").write_text(text)
     print(text)
 
 
