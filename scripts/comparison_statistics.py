@@ -94,15 +94,29 @@ def _pct(p: dict | None) -> str:
     return f"{100 * p['rate']:.0f} % [{100 * p['ci'][0]:.0f}, {100 * p['ci'][1]:.0f}]"
 
 
-def table(summaries: list[dict], controllers=CONTROLLERS) -> str:
+def _tuned_battery(out: Path, name: str) -> str:
+    """Whether the tuned gains passed the full battery (tune.json), with the failed checks."""
+    path = out / "tuned" / name / "tune.json"
+    if not path.is_file():
+        return "n/a"
+    fb = json.loads(path.read_text())["constraints"].get("tuned_full_battery")
+    if not isinstance(fb, dict):
+        return "n/a"
+    failed = [c["name"] for c in fb.get("checks", []) if not c["passed"]]
+    return "yes" if not failed else "no: " + ", ".join(failed)
+
+
+def table(summaries: list[dict], controllers=CONTROLLERS, out: Path | None = None) -> str:
     metric = summaries[0]["error_metric"]
-    lines = [f"Worst-leg RMS [mm] over {summaries[0]['draws']} drawn plants per motion (median and p95 with bootstrap 95 % "
-             "intervals; failure and saturation > 1 % shares and the paired win rate with Wilson 95 % intervals). "
-             f"Error metric `{metric}`; defaults | tuned over plants (comparison_train, other plants).", "",
-             "| motion | controller | median default | median tuned | p95 default | p95 tuned | failed default / tuned | "
-             "saturated > 1 % default / tuned | tuned beats default |",
-             "|---|---|---|---|---|---|---|---|---|"]
-    for sc, entry in ((k, v) for summary in summaries for k, v in summary["scenarios"].items()):
+    lines = [f"Worst-leg RMS [mm] over {summaries[0]['draws']} drawn plants per motion (median, p95 and max with "
+             "bootstrap 95 % intervals; failure and saturation > 1 % shares and the paired win rates with Wilson 95 % "
+             f"intervals). Error metric `{metric}`; default | tuned over plants (comparison_train, other plants).", "",
+             "| motion | controller | median default | median tuned | p95 default | p95 tuned | max default | max tuned | "
+             "failed default / tuned | saturated > 1 % default / tuned | tuned beats default | tuned passes the full "
+             "battery |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    entries = [(k, v) for summary in summaries for k, v in summary["scenarios"].items()]
+    for sc, entry in entries:
         ctrl = entry["controllers"]
         for name in controllers:
             tuned = f"{name}@tuned/{name}/sweep_params.toml"
@@ -112,10 +126,32 @@ def table(summaries: list[dict], controllers=CONTROLLERS) -> str:
             t = t or {"metrics": {metric: {}}}  # --skip-tuning: the defaults alone
             md, mt = d["metrics"][metric], t["metrics"][metric]
             win = entry["win_rate"].get(tuned, {}).get(name)
+            battery = _tuned_battery(out, name) if out is not None and tuned in ctrl else "n/a"
             lines.append(f"| {sc} | {name} | {_ci(md, 'median')} | {_ci(mt, 'median')} | {_ci(md, 'p95')} | "
-                         f"{_ci(mt, 'p95')} | {_pct(d.get('failure'))} / {_pct(t.get('failure'))} | "
-                         f"{_pct(d.get('saturated_over_limit'))} / {_pct(t.get('saturated_over_limit'))} | {_pct(win)} |")
+                         f"{_ci(mt, 'p95')} | {_ci(md, 'max')} | {_ci(mt, 'max')} | "
+                         f"{_pct(d.get('failure'))} / {_pct(t.get('failure'))} | "
+                         f"{_pct(d.get('saturated_over_limit'))} / {_pct(t.get('saturated_over_limit'))} | {_pct(win)} | "
+                         f"{battery} |")
+    for sc, entry in entries:  # who beats whom on the same plant: row beats column
+        for label, suffix in (("defaults", ""), ("tuned", "@tuned/{n}/sweep_params.toml")):
+            keys = [(n, n + suffix.format(n=n)) for n in controllers]
+            keys = [(n, k) for n, k in keys if k in entry["controllers"]]
+            if len(keys) < 2:
+                continue
+            lines += ["", f"{sc}, {label}: share of the plants on which the row's worst-leg RMS is below the column's "
+                      "(Wilson 95 %)", "", "| beats | " + " | ".join(n for n, _ in keys) + " |",
+                      "|---" * (len(keys) + 1) + "|"]
+            for n, k in keys:
+                lines.append(f"| {n} | " + " | ".join("-" if k == k2 else _pct(entry["win_rate"].get(k, {}).get(k2))
+                                                       for _, k2 in keys) + " |")
     return "\n".join(lines) + "\n"
+
+
+def _footer(wall: dict) -> str:
+    tuning = f"tuning {wall['tuning_s'] / 60:.1f} min, " if "tuning_s" in wall else ""
+    return (f"\nCommand: {wall.get('command', 'n/a')}\n"
+            f"Wall time: {tuning}sweeps " + ", ".join(f"{m} {v / 60:.1f} min" for m, v in wall["sweep_s"].items())
+            + f" ({time.strftime('%Y-%m-%d', time.gmtime())}).\n")
 
 
 def main() -> None:
@@ -132,6 +168,8 @@ def main() -> None:
     ap.add_argument("--duration", type=float, help="comparison runs' length [s] (default: each motion's own)")
     ap.add_argument("--skip-tuning", action="store_true", help="only the defaults (no tuned column)")
     ap.add_argument("--controllers", default=",".join(CONTROLLERS), help="comma list (default: all six)")
+    ap.add_argument("--table-only", action="store_true",
+                    help="only rewrite OUT/table.md from the finished motions' summaries (no tuning, no sweep)")
     args = ap.parse_args()
     args.controllers = args.controllers.split(",")
     out = Path(args.out)
@@ -139,6 +177,12 @@ def main() -> None:
     wall_path = out / "wall.json"  # wall time of each step, kept over resumed invocations
     wall = json.loads(wall_path.read_text()) if wall_path.is_file() else {"sweep_s": {}}
     started = time.time()
+    if args.table_only:
+        motions = args.motions.split(",") if args.motions else list(COMPARISON_MOTIONS)
+        done = [out / f"sweep-{m}" / "summary.json" for m in motions]
+        summaries = [json.loads(p.read_text()) for p in done if p.is_file()]
+        (out / "table.md").write_text(table(summaries, args.controllers, out) + _footer(wall))
+        return
     if not args.skip_tuning and not all((out / "tuned" / n / "tune.json").is_file() for n in args.controllers):
         tune_all(out, args)
         wall["tuning_s"] = wall.get("tuning_s", 0.0) + time.time() - started
@@ -162,13 +206,10 @@ def main() -> None:
         if code != 0:
             raise SystemExit(f"stewart sweep exited {code}")
         wall["sweep_s"][motion] = wall["sweep_s"].get(motion, 0.0) + time.time() - t0
+        wall["command"] = "python scripts/comparison_statistics.py " + " ".join(sys.argv[1:])
         wall_path.write_text(json.dumps(wall, indent=1))
         summaries.append(json.loads((folder / "summary.json").read_text()))
-        tuning = f"tuning {wall['tuning_s'] / 60:.1f} min, " if "tuning_s" in wall else ""
-        text = table(summaries, args.controllers) + (
-            f"\nCommand: python scripts/comparison_statistics.py {' '.join(sys.argv[1:])}\n"
-            f"Wall time: {tuning}sweeps " + ", ".join(f"{m} {v / 60:.1f} min" for m, v in wall["sweep_s"].items())
-            + f" ({time.strftime('%Y-%m-%d', time.gmtime())}).\n")
+        text = table(summaries, args.controllers, out) + _footer(wall)
         (out / "table.md").write_text(text)
     print(text)
 
