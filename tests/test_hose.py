@@ -12,8 +12,9 @@ import pytest
 from conftest import scenario_path
 
 from stewart.core.errors import ConfigError, ScenarioError
-from stewart.physics.hose import HoseParams, hose_step, leg_linear_model, line_mode
+from stewart.physics.hose import HoseParams, leg_linear_model, line_mode
 from stewart.physics.hose_legs import HoseLegs, blocked_line_response, leg_free_decay
+from stewart.physics.hose_step import hose_step
 from stewart.physics.hydraulic_equations import spool_zoh_matrices
 from stewart.physics.hydraulic_params import HydraulicParams
 from stewart.physics.oil import OilParams
@@ -26,18 +27,32 @@ from stewart.sim.modal import fit_free_decay
 P = HydraulicParams()
 
 
-def test_compiled_step_equals_numpy_twin():
+OPTIONS = {
+    "defaults": (P, None),
+    "before issue 16 (lost, end volume)": (P.replace(cavitation="lost", pressure_update="end_volume"), None),
+    "oil E(p), mid-pressure modulus": (P, OilParams(air_fraction=0.005, pressure_slope=6.0)),
+    "no cross-piston leakage": (P.replace(internal_leakage_m3_per_s_pa=0.0), None),
+}
+
+
+@pytest.mark.parametrize("option", list(OPTIONS))
+def test_compiled_step_equals_numpy_twin(option):
+    """Random spool commands and piston speeds fast enough that nodes reach the floor: the
+    compiled step equals stewart.physics.hose_step.hose_step, with the floor's cavities (the
+    chambers' in aux, the valve ports' in the hose state) formed and, with the refill, closed."""
+    params, oil = OPTIONS[option]
     rng = np.random.default_rng(1)
+    seen = {"chamber": False, "port": False, "closed": False}
     for valve in (None, ValveParams(lap_fraction=0.01, leakage_decay_fraction=0.02,
                                     flow_curve_opening=(0.0, 0.3, 1.0), flow_curve_extend=(0.0, 0.2, 1.0),
                                     flow_curve_retract=(0.0, 0.4, 1.0), max_edge_flow_m3_per_s=6e-4)):
-        legs = HoseLegs(P, 6, 5e-4, hose=HoseParams(length_m=2.0), valve=valve)
+        legs = HoseLegs(params, 6, 5e-4, hose=HoseParams(length_m=2.0), valve=valve, oil=oil)
         x = rng.uniform(0.01, 0.49, 6)
         u0 = legs.set_hold(x, 3000.0)
         aux = legs.aux.copy()
         ad, bd = spool_zoh_matrices(P.spool_omega_rad_s, P.spool_damping_ratio, 5e-4)
-        for _ in range(50):
-            v = rng.normal(0.0, 0.6, 6)  # fast enough that some chambers hit the floor
+        for _ in range(100):
+            v = rng.normal(0.0, 1.0, 6)  # fast enough that chambers and ports hit the floor
             u = u0 + rng.normal(0.0, 0.3, 6)
             s0, h0 = legs.state.copy(), legs.hose_state.copy()
             xs = ad[0, 0] * s0[:, 2] + ad[0, 1] * s0[:, 3] + bd[0] * u
@@ -46,8 +61,9 @@ def test_compiled_step_equals_numpy_twin():
                              s0[:, 2] + valve.spool_slew_rate_per_s * 5e-4)
             xs = np.clip(xs, -1.0, 1.0)
             force = np.zeros(6)
+            cav0 = np.c_[aux[:, 1:3], h0[:, 4:6]]
             legs.advance_into(x, v, u, force)
-            s, h = hose_step(s0, h0, x, v, xs, 5e-4, P, legs.lumped, valve=valve, aux=aux)
+            s, h = hose_step(s0, h0, x, v, xs, 5e-4, params, legs.lumped, valve=valve, aux=aux, oil=oil)
             np.testing.assert_allclose(legs.aux, aux, rtol=1e-12, atol=1e-20)
             # 1e-12 relative: the same arithmetic (numpy vs numba), rounding only.
             np.testing.assert_allclose(legs.state[:, :3], s[:, :3], rtol=1e-12, atol=1e-9)
@@ -55,8 +71,13 @@ def test_compiled_step_equals_numpy_twin():
             np.testing.assert_allclose(force, P.cap_area_m2 * s[:, 0] - P.rod_area_m2 * s[:, 1]
                                        - legs.stribeck_excess(v) - legs.hose_constants[5] * v,
                                        rtol=1e-12, atol=1e-6)
+            cav1 = np.c_[aux[:, 1:3], h[:, 4:6]]
+            seen["chamber"] |= bool(np.any(cav1[:, :2] > 0))
+            seen["port"] |= bool(np.any(cav1[:, 2:] > 0))
+            seen["closed"] |= bool(np.any((cav0 > 0) & (cav1 == 0)))
             x = np.clip(x + 5e-4 * v, 0.0, 0.5)
-        assert np.any(legs.aux[:, 1:3] > 0)  # the floor's bookkeeping was exercised
+    assert seen["chamber"] and seen["port"]  # the floor's bookkeeping was exercised at both nodes
+    assert seen["closed"] == (params.cavitation == "refill")  # and the refill
 
 
 def test_transmission_line_mode_matches_its_closed_form():
@@ -126,8 +147,8 @@ def test_bad_hoses_are_refused():
         HoseParams(pressure_sensing="port")
     with pytest.raises(ConfigError, match="inner_diameter_m"):
         HoseParams(inner_diameter_m=0.0)
-    with pytest.raises(ConfigError, match="oil model"):
-        HoseLegs(P, 6, hose=HoseParams(), oil=OilParams())
+    with pytest.raises(ConfigError, match="bulk_modulus_pa"):  # the line's oil is the [oil] model's
+        HoseLegs(P, 6, hose=HoseParams(bulk_modulus_pa=8e8), oil=OilParams(air_fraction=0.01))
 
 
 def test_scenario_table_and_both_loops(tmp_path):
@@ -138,8 +159,11 @@ def test_scenario_table_and_both_loops(tmp_path):
     assert sc.hose == HoseParams(length_m=2.0, pressure_sensing="valve_port")
     with pytest.raises(ScenarioError, match=r"hose\.pressure_sensing"):
         parse_scenario(base.replace("[trajectory]", "[hose]\npressure_sensing = 1.0\n\n[trajectory]", 1), "x.toml")
-    with pytest.raises(ScenarioError, match=r"\[hose\]"):
-        parse_scenario(base.replace("[trajectory]", "[hose]\n\n[oil]\n\n[trajectory]", 1), "x.toml")
+    with pytest.raises(ScenarioError, match=r"hose\.bulk_modulus_pa"):
+        parse_scenario(base.replace("[trajectory]", "[hose]\nbulk_modulus_pa = 8e8\n\n[oil]\nair_fraction = 0.01"
+                                    "\n\n[trajectory]", 1), "x.toml")
+    both = parse_scenario(base.replace("[trajectory]", "[hose]\n\n[oil]\n\n[supply]\n\n[trajectory]", 1), "x.toml")
+    assert both.hose is not None and both.oil is not None and both.supply is not None
     sc = dataclasses.replace(sc, duration_s=0.3)
     plan = prepare(sc, ["cascade"])
     runs = {}
@@ -159,11 +183,11 @@ def test_scenario_table_and_both_loops(tmp_path):
 def test_a_negligible_hose_is_the_hoseless_leg():
     """A 1 um line (its mode far beyond the step: theta 1, hose.line_theta) against the hoseless
     kernel under a random command sequence: the leg force's friction part, force - (A1 p1 - A2 p2),
-    is the same function of v in both (1e-9 N: what the kernels compose the same way), and with
-    the piston at rest the pressures agree to 1e-4 relative (measured 1.8e-5 after 200 steps of
-    MPa swings: the cross-piston leakage, implicit there and explicit here, is h beta Ci / V =
-    1e-4 of a step's change; the line's own lag R C is ~1e-15 s). (With the piston moving they
-    part by ~1e-3: the hose kernel takes the chamber volumes at the step's midpoint.)"""
+    is the same function of v in both (1e-9 N: what the kernels compose the same way), and the
+    pressures agree to 1e-6 relative at rest and moving (measured 5.2e-8 and 5.8e-8 after 200 steps
+    of MPa swings each: the line's volume, 7.9e-11 m^3, is ~1e-7 of a chamber's; its own lag R C
+    is ~1e-15 s; both kernels take the cross-piston leakage implicitly and the chamber volumes at
+    the step's midpoint). (Before the kernels agreed on those two, 1.8e-5 at rest and 1e-3 moving.)"""
     from stewart.physics.hydraulics import HydraulicLegs
 
     rng = np.random.default_rng(4)
@@ -184,5 +208,4 @@ def test_a_negligible_hose_is_the_hoseless_leg():
             friction_plain = f1 - (a1 * plain.state[:, 0] - a2 * plain.state[:, 1])
             friction_hose = f2 - (a1 * hl.state[:, 0] - a2 * hl.state[:, 1])
             np.testing.assert_allclose(friction_hose, friction_plain, rtol=0, atol=1e-9)
-        if not moving:
-            np.testing.assert_allclose(hl.state[:, :2], plain.state[:, :2], rtol=1e-4)
+        np.testing.assert_allclose(hl.state[:, :2], plain.state[:, :2], rtol=1e-6)

@@ -25,15 +25,16 @@ Closed forms (tests/test_hose.py, docs/hydraulics.md "Hoses"):
 - with the piston moving, the hose volume softens the oil column and its resistance damps it: the
   eigenvalues of the linearised leg (`leg_linear_model`).
 
-Numerics (per physics step h, per chamber, Ci's coupling of the two chambers explicit): one
-linearly implicit step (I - h A) dy = h f(y_n) with A the Jacobian's line terms at theta = 1/2
+Numerics (per physics step h, per leg: both chambers, coupled through the cross-piston leakage Ci):
+one linearly implicit step (I - h A) dy = h f(y_n) with A the Jacobian's line terms at theta = 1/2
 (the trapezoidal rule: no numerical damping of the ~250 Hz line mode, frequency warped to
 (2/h) atan(omega h / 2)) and the valve's conductance and the leakages at theta = 1 (L-stable in
 the stiff orifice poles). A line whose mode the step cannot resolve (omega_0 h > 2, a short hose)
 gets theta = 1 for its terms too (`line_theta`): the trapezoidal rule is not L-stable and would
 keep such a mode ringing near the Nyquist frequency; backward Euler damps it. Chamber volumes at
-the step's midpoint x - h v / 2 (as the hoseless kernel). `hose_step` is the numpy twin of the
-compiled stewart.physics.hose_kernel.
+the step's midpoint x - h v / 2, cavities kept and refilled, the oil modulus E(p) of an [oil]
+model at the step's mid-pressure (all as the hoseless kernel and its HydraulicParams choices).
+stewart.physics.hose_step.hose_step is the numpy twin of the compiled stewart.physics.hose_kernel.
 """
 
 from __future__ import annotations
@@ -48,12 +49,9 @@ import numpy as np
 
 from stewart.core import checks
 from stewart.core.errors import ConfigError
-from stewart.physics import valve as valve_model
-from stewart.physics.hydraulic_equations import signed_sqrt, signed_sqrt_slope
 from stewart.physics.hydraulic_params import HydraulicParams
-from stewart.physics.valve import ValveParams
 
-__all__ = ["SENSING", "HoseLumped", "HoseParams", "hose_step", "leg_linear_model", "line_mode", "line_theta"]
+__all__ = ["SENSING", "HoseLumped", "HoseParams", "leg_linear_model", "line_mode", "line_theta"]
 
 SENSING = ("chamber", "valve_port")
 # VG 46 at 40 degC, where the [hydraulics] defaults hold (stewart.physics.oil_temperature).
@@ -151,116 +149,6 @@ def line_theta(hose: HoseLumped, dt: float) -> float:
     volume alone against the inertance, omega = 1/sqrt(L C_v)) satisfies omega dt <= 2, else 1."""
     omega_max = 1.0 / math.sqrt(hose.inertance_kg_m4 * hose.port_capacitance_m3_per_pa)
     return THETA_LINE if omega_max * dt <= MAX_RESOLVED_OMEGA_DT else 1.0
-
-
-# ---------------------------------------------------------------------------------------------
-# numpy twin of the compiled step
-# ---------------------------------------------------------------------------------------------
-def _valve_terms(xs, pa, pb, ps, pt, params: HydraulicParams, valve: ValveParams | None):
-    """Net valve flows (Q1, Q2) into the two lines at port pressures pa, pb, their slopes
-    dQ1/dpa, dQ2/dpb, and the port flows (Q_P, Q_T), with the kernel's arithmetic."""
-    kv, kl, pcr = params.valve_coefficient, params.valve_null_leakage_m3_per_s_pa, params.transition_pressure_pa
-    if valve is None:
-        up, um = np.maximum(xs, 0.0), np.maximum(-xs, 0.0)
-        klp = klm = np.full_like(xs, kl)
-    else:
-        o_p, o_m = xs - valve.lap_fraction, -xs - valve.lap_fraction
-        up, um = np.maximum(o_p, 0.0), np.maximum(o_m, 0.0)
-        if not valve.is_linear_curve:
-            up = np.where(o_p > 0, valve_model.flow_curve(up, valve.flow_curve_opening, valve.flow_curve_extend), 0.0)
-            um = np.where(o_m > 0, valve_model.flow_curve(um, valve.flow_curve_opening, valve.flow_curve_retract), 0.0)
-        klp = valve_model.edge_leakage_conductance(o_p, kl, valve.leakage_decay_fraction)
-        klm = valve_model.edge_leakage_conductance(o_m, kl, valve.leakage_decay_fraction)
-    d1s, d1t, d2s, d2t = ps - pa, pa - pt, ps - pb, pb - pt
-    s1s, s1t, s2s, s2t = (signed_sqrt(d, pcr) for d in (d1s, d1t, d2s, d2t))
-    if valve is not None and math.isfinite(valve.max_edge_flow_m3_per_s):  # the kernel's _saturated_valve
-        qmax = valve.max_edge_flow_m3_per_s
-        (e_pa, g_pa), (e_at, g_at), (e_pb, g_pb), (e_bt, g_bt) = (
-            valve_model.saturate_edge_flow(kv * a * sq, qmax) for a, sq in ((up, s1s), (um, s1t), (um, s2s), (up, s2t)))
-        q1 = (e_pa - e_at) + (klp * d1s - klm * d1t)
-        q2 = (e_pb - e_bt) + (klm * d2s - klp * d2t)
-        dq1 = -(g_pa * kv * up * signed_sqrt_slope(d1s, pcr) + g_at * kv * um * signed_sqrt_slope(d1t, pcr)) \
-            - (klp + klm)
-        dq2 = -(g_pb * kv * um * signed_sqrt_slope(d2s, pcr) + g_bt * kv * up * signed_sqrt_slope(d2t, pcr)) \
-            - (klm + klp)
-        return q1, q2, dq1, dq2, e_pa + e_pb + klp * d1s + klm * d2s, e_at + e_bt + klm * d1t + klp * d2t
-    q1 = kv * (up * s1s - um * s1t) + (klp * d1s - klm * d1t)
-    q2 = kv * (um * s2s - up * s2t) + (klm * d2s - klp * d2t)
-    dq1 = -kv * (up * signed_sqrt_slope(d1s, pcr) + um * signed_sqrt_slope(d1t, pcr)) - (klp + klm)
-    dq2 = -kv * (um * signed_sqrt_slope(d2s, pcr) + up * signed_sqrt_slope(d2t, pcr)) - (klm + klp)
-    q_p = kv * (up * s1s + um * s2s) + klp * d1s + klm * d2s
-    q_t = kv * (um * s1t + up * s2t) + klm * d1t + klp * d2t
-    return q1, q2, dq1, dq2, q_p, q_t
-
-
-def _tridiagonal3(m11, m12, m21, m22, m23, m32, m33, r1, r2, r3):
-    """Solve [[m11, m12, 0], [m21, m22, m23], [0, m32, m33]] y = r (Thomas, no pivoting)."""
-    c1 = m12 / m11
-    d1 = r1 / m11
-    den2 = m22 - m21 * c1
-    c2 = m23 / den2
-    d2 = (r2 - m21 * d1) / den2
-    y3 = (r3 - m32 * d2) / (m33 - m32 * c2)
-    y2 = d2 - c2 * y3
-    y1 = d1 - c1 * y2
-    return y1, y2, y3
-
-
-def hose_step(state, hose_state, x, v, xs, dt, params: HydraulicParams, hose: HoseLumped,
-              supply_pressure_pa=None, tank_pressure_pa=None, valve: ValveParams | None = None,
-              pressure_ceiling_pa=None, aux=None, theta=None):
-    """numpy twin of the hose kernel's line and chamber step, after the spool step (xs: the new
-    spool positions): returns (state (n, 4), hose_state (n, 4)) new; hose_state columns
-    [p_v1, p_v2, q1, q2] [Pa, Pa, m^3/s, m^3/s]. The spool columns of state are set to xs (the
-    caller's rate column is kept). theta: of the line terms (default line_theta). States clipped to [floor, ceiling]; with aux (n, 4) the clipped
-    volumes C |dp| are added to aux[:, 1] (cap, floor), aux[:, 2] (rod, floor), aux[:, 3] (ceiling)."""
-    ps = params.supply_pressure_pa if supply_pressure_pa is None else supply_pressure_pa
-    pt = params.tank_pressure_pa if tank_pressure_pa is None else tank_pressure_pa
-    s = np.array(state, dtype=float, copy=True)
-    hs = np.array(hose_state, dtype=float, copy=True)
-    x = np.asarray(x, dtype=float)
-    v = np.asarray(v, dtype=float)
-    a1, a2, stroke = params.cap_area_m2, params.rod_area_m2, params.stroke_m
-    xm = np.clip(x - 0.5 * dt * v, 0.0, stroke)
-    vol1 = params.dead_volume_cap_m3 + a1 * xm
-    vol2 = params.dead_volume_rod_m3 + a2 * (stroke - xm)
-    beta = params.bulk_modulus_pa
-    ci, ce = params.internal_leakage_m3_per_s_pa, params.external_leakage_m3_per_s_pa
-    cv = hose.port_capacitance_m3_per_pa
-    lo, res = hose.inertance_kg_m4, hose.resistance_pa_s_per_m3
-    th = line_theta(hose, dt) if theta is None else theta
-    p1, p2 = s[:, 0], s[:, 1]
-    pa, pb, q1, q2 = hs[:, 0], hs[:, 1], hs[:, 2], hs[:, 3]
-    qv1, qv2, dqv1, dqv2, _, _ = _valve_terms(np.asarray(xs, dtype=float), pa, pb, ps, pt, params, valve)
-    qi = ci * (p1 - p2)
-    out = []
-    for pv, q, p, qv, dqv, cc, piston, leak in (
-            (pa, q1, p1, qv1, dqv1, vol1 / beta + cv, -a1 * v, qi + ce * p1),
-            (pb, q2, p2, qv2, dqv2, vol2 / beta + cv, a2 * v, -qi + ce * p2)):
-        f1 = (qv - q) / cv
-        f2 = (pv - p - res * q) / lo
-        f3 = (q + piston - leak) / cc
-        m11 = 1.0 - dt * dqv / cv
-        m12 = dt * th / cv
-        m21 = -dt * th / lo
-        m22 = 1.0 + dt * th * res / lo
-        m23 = dt * th / lo
-        m32 = -dt * th / cc
-        m33 = 1.0 + dt * (ci + ce) / cc
-        d1, d2, d3 = _tridiagonal3(m11, m12, m21, m22, m23, m32, m33, dt * f1, dt * f2, dt * f3)
-        out.append((pv + d1, q + d2, p + d3))
-    (pa, q1, p1), (pb, q2, p2) = out
-    pmax = params.pressure_ceiling_pa(ps) if pressure_ceiling_pa is None else pressure_ceiling_pa
-    pmin = params.min_pressure_pa
-    if aux is not None:
-        for p, cap, col in ((p1, vol1 / beta + cv, 1), (p2, vol2 / beta + cv, 2), (pa, cv, 1), (pb, cv, 2)):
-            aux[:, col] += np.where(p < pmin, (pmin - p) * cap, 0.0)
-            aux[:, 3] += np.where(p > pmax, (p - pmax) * cap, 0.0)
-    s[:, 0], s[:, 1] = np.clip(p1, pmin, pmax), np.clip(p2, pmin, pmax)
-    hs[:, 0], hs[:, 1] = np.clip(pa, pmin, pmax), np.clip(pb, pmin, pmax)
-    hs[:, 2], hs[:, 3] = q1, q2
-    s[:, 2] = xs
-    return s, hs
 
 
 # ---------------------------------------------------------------------------------------------

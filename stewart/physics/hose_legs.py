@@ -1,6 +1,7 @@
 """`HoseLegs`: HydraulicLegs whose valves feed the chambers through hoses (stewart.physics.hose),
-advanced by the compiled stewart.physics.hose_kernel. Not combinable (yet) with an OilParams or a
-SupplyParams model: refused with a ConfigError.
+advanced by the compiled stewart.physics.hose_kernel, with the hoseless legs' options (valve, oil,
+supply). An oil model E(p) needs the line's oil to be the chambers' (HoseParams.bulk_modulus_pa
+None): a hose modulus of its own with [oil] is refused with a ConfigError.
 """
 
 from __future__ import annotations
@@ -17,7 +18,9 @@ from stewart.physics.hose_kernel import (
     HC_R,
     HC_SENSE,
     HC_THETA,
+    HC_VHALF,
     N_HOSE_CONSTANTS,
+    N_HOSE_STATE,
     _advance_hose_from_joints,
     _advance_hose_kernel,
 )
@@ -29,21 +32,22 @@ __all__ = ["HoseLegs", "blocked_line_response", "leg_free_decay"]
 
 
 class HoseLegs(HydraulicLegs):
-    """HydraulicLegs with a hose per chamber. hose_state (n, 4): [p_v1, p_v2 [Pa], q1, q2 [m^3/s]]
-    (valve-port pressures, line flows towards the cylinder); `pressure_readout` (n, 2): what the
-    controllers read, the chamber pressures or the valve-port ones (HoseParams.pressure_sensing).
-    viscosity_pa_s / density_kg_m3: the oil's (default VG 46 at 40 degC)."""
+    """HydraulicLegs with a hose per chamber. hose_state (n, 6): [p_v1, p_v2 [Pa], q1, q2 [m^3/s],
+    cav_v1, cav_v2 [m^3]] (valve-port pressures, line flows towards the cylinder, the valve-port
+    nodes' cavities); `pressure_readout` (n, 2): what the controllers read, the chamber pressures
+    or the valve-port ones (HoseParams.pressure_sensing). viscosity_pa_s / density_kg_m3: the
+    oil's (default VG 46 at 40 degC)."""
 
     def __init__(self, params: HydraulicParams, n_legs: int = 6, dt: float | None = None, *,
                  hose: HoseParams, valve: ValveParams | None = None, oil=None, supply=None,
                  viscosity_pa_s: float | None = None, density_kg_m3: float | None = None):
         if not isinstance(hose, HoseParams):
             raise ConfigError(f"hose must be a HoseParams, got {type(hose).__name__}")
-        for name, opt in (("oil", oil), ("supply", supply)):
-            if opt is not None:
-                raise ConfigError(f"hoses with an {name} model are not supported; remove [{name}] "
-                                  "or [hose]")
-        super().__init__(params, n_legs, dt, valve=valve)
+        if oil is not None and not oil.is_constant_modulus and hose.bulk_modulus_pa is not None:
+            raise ConfigError("hose.bulk_modulus_pa with an oil model E(p): the line's oil follows "
+                              "the [oil] modulus; remove hose.bulk_modulus_pa or [oil]",
+                              key="bulk_modulus_pa")
+        super().__init__(params, n_legs, dt, valve=valve, oil=oil, supply=supply)
         self.hose = hose
         self.lumped: HoseLumped = hose.lumped(params, viscosity_pa_s, density_kg_m3)
         self.hose_constants = np.zeros(N_HOSE_CONSTANTS)
@@ -57,7 +61,8 @@ class HoseLegs(HydraulicLegs):
         # in the leg force rather than as MuJoCo joint damping), the same here.
         bexp = getattr(hydraulic_kernel, "_BEXP", None)
         self.hose_constants[HC_BEXP] = 0.0 if bexp is None else float(self._c[bexp])
-        self.hose_state = np.zeros((self.n_legs, 4))
+        self.hose_constants[HC_VHALF] = 0.5 * self.lumped.volume_m3
+        self.hose_state = np.zeros((self.n_legs, N_HOSE_STATE))
         self.hose_state[:, 0:2] = self.state[:, 0:2]
 
     def prepare(self, dt: float) -> None:
@@ -98,8 +103,14 @@ class HoseLegs(HydraulicLegs):
         q1 = qi + p.external_leakage_m3_per_s_pa * p1
         q2 = -qi + p.external_leakage_m3_per_s_pa * p2
         r = self.lumped.resistance_pa_s_per_m3
-        self.hose_state[:] = np.stack([p1 + r * q1, p2 + r * q2, q1, q2], axis=1)
+        self.hose_state[:] = 0.0
+        self.hose_state[:, :4] = np.stack([p1 + r * q1, p2 + r * q2, q1, q2], axis=1)
         return u0
+
+    @property
+    def cavitation_volume_m3(self) -> np.ndarray:
+        """Cavity volume (n,) [m^3] of every node of each leg now: the chambers' and the valve ports'."""
+        return super().cavitation_volume_m3 + self.hose_state[:, 4] + self.hose_state[:, 5]
 
 
 def blocked_line_response(dt: float, duration_s: float, params: HydraulicParams, hose: HoseParams, dp: float = 1e5):
@@ -108,7 +119,7 @@ def blocked_line_response(dt: float, duration_s: float, params: HydraulicParams,
     mode's free oscillation (tests/test_hose.py, benchmarks/hose_study.py)."""
     legs = HoseLegs(params, 1, dt, hose=hose)
     legs.state[:] = [[1e7, 1e7, 0.0, 0.0]]
-    legs.hose_state[:] = [[1e7 + dp, 1e7, 0.0, 0.0]]
+    legs.hose_state[:, :4] = [[1e7 + dp, 1e7, 0.0, 0.0]]
     n = int(round(duration_s / dt))
     t = np.arange(n + 1) * dt
     pv = np.empty(n + 1)

@@ -24,22 +24,24 @@ from stewart.physics.supply import supply_step
 # ---------------------------------------------------------------------------------------------
 # compiled production kernel
 # ---------------------------------------------------------------------------------------------
-def _drop_stale_kernel_cache() -> None:
+def _drop_stale_kernel_cache(module: str = "hydraulic_kernel",
+                             deps: tuple[str, ...] = ("valve", "oil", "supply")) -> None:
     """numba's on-disk cache of a function is keyed by its own file only: the kernel below
     compiles in stewart/physics/{valve,oil,supply}.py functions and would keep a stale copy of
-    them after an edit there. Delete this module's cache files when those sources change."""
+    them after an edit there. Delete `module`'s cache files when the sources it compiles in
+    (`deps`, files of this package) change."""
     import hashlib
     import pathlib
 
     try:
         here = pathlib.Path(__file__).resolve()
-        deps = [here.parent / f"{name}.py" for name in ("valve", "oil", "supply")]
-        digest = hashlib.sha256(b"".join(d.read_bytes() for d in deps)).hexdigest()
+        files = [here.parent / f"{name}.py" for name in deps]
+        digest = hashlib.sha256(b"".join(d.read_bytes() for d in files)).hexdigest()
         cache = here.parent / "__pycache__"
-        stamp = cache / "hydraulic_kernel.deps.sha256"
+        stamp = cache / f"{module}.deps.sha256"
         if stamp.is_file() and stamp.read_text() == digest:
             return
-        for f in list(cache.glob("hydraulic_kernel.*.nbi")) + list(cache.glob("hydraulic_kernel.*.nbc")):
+        for f in list(cache.glob(f"{module}.*.nbi")) + list(cache.glob(f"{module}.*.nbc")):
             f.unlink(missing_ok=True)
         cache.mkdir(exist_ok=True)
         stamp.write_text(digest)

@@ -116,7 +116,8 @@ PLANT_SCHEMA: dict[str, dict[str, str]] = {
         "length_m": "length of each chamber's line [m] > 0 (default 1.0)",
         "inner_diameter_m": "inner diameter of the lines [m] > 0 (default 0.010)",
         "bulk_modulus_pa": "effective bulk modulus of the oil in the lines, wall expansion included [Pa] > 0 "
-                           "(default: hydraulics.bulk_modulus_pa, a rigid line)",
+                           "(default: hydraulics.bulk_modulus_pa, a rigid line; with an [oil] modulus E(p) "
+                           "the lines' oil is the [oil] model's, and this key is refused)",
         "pressure_sensing": "where the controllers' p1, p2 are measured: 'chamber' or 'valve_port' "
                             "(default 'chamber')",
     },
@@ -198,11 +199,11 @@ def parse_plant_tables(reader, raw: Mapping, kind: str, duration_s: float, physi
             out["cushion"].check_stroke(hydraulics.stroke_m)
         except ConfigError as exc:
             raise reader.fail(f"cushion.{exc.key}", str(exc)) from None
-    if out["hose"] is not None:
-        for other in ("oil", "supply"):
-            if out[other] is not None:
-                raise reader.fail("hose", f"hoses with an [{other}] model are not supported; remove [{other}] "
-                                          "or [hose]")
+    oil = out["oil"]
+    if out["hose"] is not None and out["hose"].bulk_modulus_pa is not None and oil is not None \
+            and not oil.is_constant_modulus:  # the line's oil is the [oil] model's (HoseLegs)
+        raise reader.fail("hose.bulk_modulus_pa", "hose.bulk_modulus_pa with an [oil] modulus E(p): the lines' "
+                                                  "oil follows [oil]; remove hose.bulk_modulus_pa or [oil]")
     if out["valve"] is None and out["oil"] is None and out["supply"] is None:
         return out
     try:  # cross-checks against the true plant's [hydraulics] (pressure floor, tank, supply setting)
