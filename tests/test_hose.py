@@ -209,3 +209,44 @@ def test_a_negligible_hose_is_the_hoseless_leg():
             friction_hose = f2 - (a1 * hl.state[:, 0] - a2 * hl.state[:, 1])
             np.testing.assert_allclose(friction_hose, friction_plain, rtol=0, atol=1e-9)
         np.testing.assert_allclose(hl.state[:, :2], plain.state[:, :2], rtol=1e-6)
+
+
+@pytest.mark.parametrize("cavitation", ["refill", "lost"])
+def test_a_cavitated_valve_port_refills_as_a_chamber_does(cavitation):
+    """Valve open (spool held at 0.2), piston blocked, no leakage: a valve-port node at the floor
+    holding a 1 mL cavity, and a hoseless cap chamber holding the same cavity. The supply fills each
+    cavity at the orifice flow Q = Kv x sqrt(p_s - p_floor) (the node at the floor, nothing else
+    moving it: its line's chamber is at the floor too), so each leaves the floor at the closed
+    form t = V_cav / Q (to one step h, the kernel's granularity), then both rise to the supply
+    pressure (1e-6 relative: 0.5 s is > 200 of the slowest time constant C R_orifice). With the
+    pre-issue-16 'lost' cavity the floor gives the volume away: both leave it at the first step."""
+    from stewart.physics.hydraulic_equations import signed_sqrt
+    from stewart.physics.hydraulics import HydraulicLegs
+
+    params = P.replace(cavitation=cavitation, internal_leakage_m3_per_s_pa=0.0,
+                       external_leakage_m3_per_s_pa=0.0, valve_null_leakage_m3_per_s_pa=0.0)
+    dt, xs, v_cav = 5e-4, 0.2, 1e-6
+    pmin, ps, pt = params.min_pressure_pa, params.supply_pressure_pa, params.tank_pressure_pa
+    q_fill = params.valve_coefficient * xs * float(signed_sqrt(ps - pmin, params.transition_pressure_pa))
+    t_closed = v_cav / q_fill
+    hose = HoseLegs(params, 1, dt, hose=HoseParams(length_m=2.0))
+    plain = HydraulicLegs(params, 1, dt)
+    for legs in (hose, plain):
+        legs.state[:] = [[pmin, pt, xs, 0.0]]
+    hose.hose_state[:] = [[pmin, pt, 0.0, 0.0, v_cav, 0.0]]
+    plain.aux[:, 1] = v_cav
+    x, v, u, f = np.array([0.25]), np.zeros(1), np.array([xs]), np.zeros(1)
+    left = {}
+    for k in range(1000):
+        for name, legs, node in (("port", hose, lambda: hose.hose_state[0, 0]),
+                                 ("chamber", plain, lambda: plain.state[0, 0])):
+            legs.advance_into(x, v, u, f)
+            if name not in left and node() > pmin:
+                left[name] = (k + 1) * dt  # the end of the first step above the floor
+    if cavitation == "refill":
+        for name in ("port", "chamber"):
+            assert abs(left[name] - t_closed) <= dt, (name, left[name], t_closed)
+        np.testing.assert_allclose([hose.hose_state[0, 0], hose.state[0, 0], plain.state[0, 0]], ps, rtol=1e-6)
+        assert hose.cavitation_volume_m3[0] == 0.0 and plain.cavitation_volume_m3[0] == 0.0
+    else:
+        assert left["port"] == dt and left["chamber"] == dt
