@@ -53,7 +53,8 @@ def audited_run(scenario, audit=None, **hydraulics):
                       control_dt_s=plan.control_dt_s, disturbances=scenario.disturbances,
                       seed=scenario.seed, references=plan.references, hold_forces_n=plan.hold_forces_n,
                       control_latency_s=plan.control_latency_s, valve=scenario.valve, oil=scenario.oil,
-                      supply=scenario.supply, audit=audit)
+                      supply=scenario.supply, cushion=scenario.cushion, hose=scenario.hose,
+                      oil_temperature=scenario.oil_temperature, audit=audit)
     return result, audit.balance()
 
 

@@ -58,7 +58,6 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from stewart.core.errors import ConfigError
 from stewart.physics.hydraulics import (
     CONST_RETURN_PRESSURE,
     CONST_SUPPLY_PRESSURE,
@@ -68,12 +67,15 @@ from stewart.physics.hydraulics import (
 )
 from stewart.physics.oil import effective_bulk_modulus
 from stewart.physics.oil_energy import OilEnergy
+from stewart.sim.energy_audit_hose import check_hoses, hose_step_terms
+from stewart.sim.energy_audit_mechanism import MechanismTerms
 
 __all__ = ["DISSIPATED", "PUT_IN", "STORED", "EnergyAudit", "EnergyBalance"]
 
-STORED = ("kinetic", "potential", "oil", "cavity")
-PUT_IN = ("supplied", "external", "applied", "constraints", "events", "coupling")
-DISSIPATED = ("valve", "leakage", "relief", "friction", "integrator")
+STORED = ("kinetic", "potential", "oil", "cavity", "hose_line", "mount_spring", "cushion")
+PUT_IN = ("supplied", "external", "constraints", "events", "coupling", "explicit_springs", "hose_transport")
+DISSIPATED = ("valve", "leakage", "relief", "friction", "joint_friction", "mount_damping", "cushion_damping",
+              "hose_resistance", "integrator")
 _TERMS = STORED + PUT_IN + DISSIPATED
 
 
@@ -94,6 +96,14 @@ class EnergyBalance:
     volume_residual_m3: np.ndarray
     volume_tolerance_m3: float
     created_volume_m3: float = 0.0
+    stored_start: dict | None = None  # the stored energies at t_0 [J]
+
+    def contribution(self, term: str) -> np.ndarray:
+        """A term's share of stored - put in + dissipated since t_0 [J] (N,): leaving the term out
+        of the balance moves the residual by minus this."""
+        if term in self.stored:
+            return self.stored[term] - self.stored_start[term]
+        return -self.put_in[term] if term in self.put_in else self.dissipated[term]
 
     @property
     def worst_residual_j(self) -> float:
@@ -119,17 +129,29 @@ class EnergyBalance:
 
 
 class EnergyAudit:
-    """Observer of one run: simulate(..., audit=EnergyAudit()); see the module docstring."""
+    """Observer of one run: simulate(..., audit=EnergyAudit()); see the module docstring.
+
+    params, valve, mechanism: the model the audit assumes instead of the run's (HydraulicParams,
+    ValveParams, the mechanism constants of stewart.physics.mechanism_forces): for negative
+    controls only (an audit told the wrong plant must not close)."""
+
+    def __init__(self, params=None, valve=None, mechanism=None):
+        self._override = {"params": params, "valve": valve, "mechanism": mechanism}
 
     def start(self, r) -> None:
         """Called by the loop after its set-up (initial state and hold point), before step 1."""
-        if hasattr(r.legs, "hose_state"):
-            raise ConfigError("the energy audit does not cover hoses yet (their line volumes and "
-                              "resistances); audit the run without [hose]")
+        self.hoses = hasattr(r.legs, "hose_state")
+        if self.hoses:
+            check_hoses(r.legs)
         self.model, self.data, self.legs = r.model, r.data, r.legs
         self.h = float(r.physics_dt)
         self.slide_q, self.slide_v, self.body = r.slide_q, r.slide_v, r.body
-        p = self.params = r.legs.params
+        o = self._override
+        p = self.params = r.legs.params if o["params"] is None else o["params"]
+        self.valve = r.legs.valve if o["valve"] is None else o["valve"]
+        self.mechanism = MechanismTerms(r.platform, r.model, r.mechanism if o["mechanism"] is None
+                                        else o["mechanism"])
+        self.mj_spring = []
         self.model.opt.enableflags |= mujoco.mjtEnableBit.mjENBL_ENERGY  # data.energy in mj_step
         self.oil = OilEnergy(p.bulk_modulus_pa, r.legs.oil, r.legs.pressure_floor_pa,
                              1.2 * r.legs.pressure_ceiling_pa)
@@ -146,12 +168,13 @@ class EnergyAudit:
         self._x = d.qpos[self.slide_q].copy()
         self._qpos, self._qvel = d.qpos.copy(), d.qvel.copy()
         self._state, self._aux, self._force = legs.state.copy(), legs.aux.copy(), d.ctrl.copy()
+        self._hose = legs.hose_state.copy() if self.hoses else None
         c = legs.constants
         self._ps, self._pt = float(c[CONST_SUPPLY_PRESSURE]), float(c[CONST_RETURN_PRESSURE])
 
     def after_step(self) -> None:
         """Called after mj_step and the legs' advance of one physics step."""
-        m, d, legs, p, h = self.model, self.data, self.legs, self.params, self.h
+        m, d, legs, h = self.model, self.data, self.legs, self.h
         term = dict.fromkeys(_TERMS, 0.0)
         if not (np.array_equal(m.body_mass, self._mass) and np.array_equal(m.body_inertia, self._inertia)):
             # a payload change at t_n, before this step: the jump belongs to the flows up to t_n
@@ -166,6 +189,23 @@ class EnergyAudit:
             self._ps, self._pt = float(c[CONST_SUPPLY_PRESSURE]), float(c[CONST_RETURN_PRESSURE])
         x1, v1 = d.qpos[self.slide_q].copy(), d.qvel[self.slide_v].copy()
         dx = x1 - self._x
+        if self.hoses:
+            volume, slack, quadrature, port_volume, created = hose_step_terms(self, term, x1, v1, dx)
+            self.volume_rows.append(volume)
+            self.volume_slack.append(slack)
+            self.quadrature.append(quadrature)
+            self.port_volume += port_volume
+            self.created = max(self.created, created)
+        else:
+            self._chamber_terms(term, x1, v1, dx)
+        self._mechanics(term, dx)
+        self.rows.append([term[k] for k in _TERMS])
+        self.t.append(len(self.t) * h)
+        self._remember()
+
+    def _chamber_terms(self, term, x1, v1, dx) -> None:
+        """The hoseless legs' hydraulic terms of the step (the chambers are the oil's nodes)."""
+        legs, p, h = self.legs, self.params, self.h
         s1, aux0, aux1 = legs.state, self._aux, legs.aux
         p1, p2 = self._state[:, 0], self._state[:, 1]
         floor, ceiling = legs.pressure_floor_pa, legs.pressure_ceiling_pa
@@ -186,7 +226,7 @@ class EnergyAudit:
             + np.where(top1, share, 0.0) * e1 / vol1
         dp2 = s1[:, 1] - p2 - np.where(~held2 & (cav2 > 0), cav2, 0.0) * e2 / vol2 \
             + np.where(top2, share, 0.0) * e2 / vol2
-        q = step_flows(s1[:, 2], p1, p2, dp1, dp2, p, self._ps, valve=legs.valve,
+        q = step_flows(s1[:, 2], p1, p2, dp1, dp2, p, self._ps, valve=self.valve,
                        tank_pressure_pa=self._pt)
 
         # energies of the flows at the step's mean pressures
@@ -201,19 +241,35 @@ class EnergyAudit:
             q["lPA"] * (hs - h1) + q["lAT"] * (h1 - ht) + q["lPB"] * (hs - h2) + q["lBT"] * (h2 - ht)
             + q["i"] * (h1 - h2) + q["e1"] * h1 + q["e2"] * h2))
         term["relief"] = float(np.sum(rel)) * float(self.oil.enthalpy(ceiling))
+        self._chamber_volumes(term, p1, p2, s1, vol1, vol2, v10, v20, x1, dx, q, cav1, cav2, rel,
+                              held1, held2, aux0, aux1, floor, q_p, q_t)
+
+    def _mechanics(self, term, dx) -> None:
+        """The rigid bodies' and the mechanism's terms of the step."""
+        m, d, p, h = self.model, self.data, self.params, self.h
+        s1, p1, p2 = self.legs.state, self._state[:, 0], self._state[:, 1]
 
         # mechanics: friction in the leg force and MuJoCo's rows, constraints, wrench, the scheme
         a1, a2 = p.cap_area_m2, p.rod_area_m2
         chamber = a1 * p1 - a2 * p2
         power = d.efc_force[: d.nefc] * self._constraint_velocities(d.qvel)
         friction_rows = d.efc_type[: d.nefc] == mujoco.mjtConstraint.mjCNSTR_FRICTION_DOF
-        term["friction"] = float(np.sum((chamber - self._force) * dx)) \
-            - h * float(d.qvel @ d.qfrc_damper) - h * float(np.sum(power[friction_rows]))
+        per_dof = -h * d.qvel * d.qfrc_damper  # MuJoCo's joint damping and frictionloss, per dof
+        np.add.at(per_dof, d.efc_id[: d.nefc][friction_rows], -h * power[friction_rows])
+        seals, hinges, mounts = self.mechanism.split_dissipation(per_dof)
+        term["friction"] = float(np.sum((chamber - self._force) * dx)) + seals
+        term["joint_friction"] += hinges
+        term["mount_damping"] = mounts
         term["constraints"] = h * float(np.sum(power[~friction_rows]))
         term["external"] = self._wrench_work(d.qvel)
-        # the explicit mechanism forces of stewart.physics.mechanism_forces (spherical-joint
-        # friction, mount springs, play, end-stop cushions) in qfrc_applied during the step
-        term["applied"] = h * float(d.qvel @ d.qfrc_applied)
+        # the explicit mechanism forces (stewart.physics.mechanism_forces), recomputed per effect
+        mech = self.mechanism
+        mech.terms(term, self._qpos, self._qvel, d.qpos, d.qvel, h)
+        mj_spring = mech.mujoco_spring_energy(self._qpos)  # the mount slides' share of MuJoCo's
+        self.mj_spring.append(mj_spring)
+        term["potential"] -= mj_spring
+        term["mount_spring"] = mj_spring + mech.dead_zone_energy(self._qpos)
+        term["cushion"] = mech.cushion_energy(self._qpos)
         # the semi-implicit Euler step's own energy defect, from MuJoCo's inertia and bias forces
         # at the step's start (completed with the next step's energies in balance())
         dv = d.qvel - self._qvel
@@ -227,6 +283,10 @@ class EnergyAudit:
                                h * float(d.qvel @ (d.qfrc_bias - d.qfrc_spring))))
         term["coupling"] = -0.5 * float(np.sum((a1 * (s1[:, 0] - p1) - a2 * (s1[:, 1] - p2)) * dx))
 
+    def _chamber_volumes(self, term, p1, p2, s1, vol1, vol2, v10, v20, x1, dx, q, cav1, cav2, rel,
+                         held1, held2, aux0, aux1, floor, q_p, q_t) -> None:
+        p, h = self.params, self.h
+        a1, a2 = p.cap_area_m2, p.rod_area_m2
         # oil volume per leg: compressed + displaced - cavity growth + relief - inflow
         n1 = q["PA"] - q["AT"] + q["lPA"] - q["lAT"] - q["i"] - q["e1"]
         n2 = q["PB"] - q["BT"] + q["lPB"] - q["lBT"] + q["i"] - q["e2"]
@@ -247,9 +307,6 @@ class EnergyAudit:
         # oil the floor created: a cavity kept while its chamber is above the floor
         self.created = max(self.created, float(np.sum(np.where(s1[:, 0] > floor, aux1[:, 1], 0.0)
                                                       + np.where(s1[:, 1] > floor, aux1[:, 2], 0.0))))
-        self.rows.append([term[k] for k in _TERMS])
-        self.t.append(len(self.t) * h)
-        self._remember()
 
     # ---- helpers ----------------------------------------------------------------------------
     def _modulus(self, p):
@@ -303,8 +360,12 @@ class EnergyAudit:
         return float(d.energy[1]), float(d.energy[0])
 
     # ---- result -----------------------------------------------------------------------------
-    def balance(self) -> EnergyBalance:
-        """The balance at the start of every audited step after the first."""
+    def balance(self, drop: tuple[str, ...] = ()) -> EnergyBalance:
+        """The balance at the start of every audited step after the first. drop: terms left out
+        of the residual (negative controls: each effect's term must matter)."""
+        unknown = set(drop) - set(_TERMS)
+        if unknown:
+            raise ValueError(f"no such energy terms: {sorted(unknown)}; terms: {_TERMS}")
         if len(self.rows) < 2:
             raise ValueError("the energy audit needs at least two physics steps")
         rows = np.array(self.rows)
@@ -312,7 +373,7 @@ class EnergyAudit:
         # step n's defect: KE_n+1 + PE_n+1 - KE_n - PE_n = (work of every force but the bias
         # forces) - [1/2 dv'M0 dv - (KE_n+1 - 1/2 v1'M0 v1) + h v1' bias0 - (PE_n+1 - PE_n)]
         half_m0, bias_work = np.array(self.step_rows).T
-        ke, pe = col["kinetic"], col["potential"]
+        ke, pe = col["kinetic"], col["potential"] + np.array(self.mj_spring)  # MuJoCo's potential
         ke_next, pe_next = ke[1:].copy(), pe[1:].copy()
         for n, (k_before, p_before) in self.energy_before_event.items():
             ke_next[n], pe_next[n] = k_before, p_before  # the masses of the step itself
@@ -321,9 +382,11 @@ class EnergyAudit:
         stored = {k: col[k][1:] for k in STORED}  # at t_1 .. t_n-1
         put_in = {k: np.cumsum(col[k][:-1]) for k in PUT_IN}  # steps 0 .. n-2
         dissipated = {k: np.cumsum(col[k][:-1]) for k in DISSIPATED}
-        start = sum(col[k][0] for k in STORED)  # at t_0
-        total = sum(stored.values())
-        residual = total - start - sum(put_in.values()) + sum(dissipated.values())
+        kept = [k for k in _TERMS if k not in drop]
+        start = sum(col[k][0] for k in STORED if k in kept)  # at t_0
+        total = sum(v for k, v in stored.items() if k in kept)
+        residual = total - start - sum(v for k, v in put_in.items() if k in kept) \
+            + sum(v for k, v in dissipated.items() if k in kept)
         # the flows' midpoint rule (exact per step) and rounding: 1e-12 of what was summed
         flows = [col[k] for k in PUT_IN + DISSIPATED]
         summed = float(np.max(np.abs(total))) + float(np.sum(np.abs(flows)))
@@ -334,4 +397,4 @@ class EnergyAudit:
             t=np.array(self.t[1:]), stored=stored, put_in=put_in, dissipated=dissipated,
             residual_j=residual, tolerance_j=tolerance, volume_residual_m3=volumes,
             volume_tolerance_m3=1e-12 * max(self.port_volume, 1e-9) + slack,
-            created_volume_m3=self.created)
+            created_volume_m3=self.created, stored_start={k: float(col[k][0]) for k in STORED})
