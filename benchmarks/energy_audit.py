@@ -1,6 +1,7 @@
 """Energy and oil-volume audit of every bundled platform scenario (issue 16; docs/hydraulics.md 9.6).
 
     python benchmarks/energy_audit.py [--duration S] [--scenarios a,b] [--before-issue-16]
+    python benchmarks/energy_audit.py --effects     # issue 16's rig effects on heave_sine, 0.25 s
 
 Runs each scenario under its own controller for its full duration (or --duration seconds, the
 disturbance events then moved inside as in tests/test_energy_audit.py) with
@@ -23,6 +24,7 @@ if str(ROOT / "tests") not in sys.path:
     sys.path.insert(0, str(ROOT / "tests"))
 
 from test_energy_audit import audited_run, with_events_inside  # noqa: E402
+from test_energy_audit_effects import EFFECTS, effect_scenario  # noqa: E402
 
 from stewart.physics.hydraulic_params import CHOICES  # noqa: E402
 from stewart.scenario.schema import load_scenario  # noqa: E402
@@ -33,7 +35,11 @@ def main(argv=None) -> None:
     parser.add_argument("--duration", type=float, default=None)
     parser.add_argument("--scenarios", default="all")
     parser.add_argument("--before-issue-16", action="store_true")
+    parser.add_argument("--effects", action="store_true", help="the rig effects of tests/test_energy_audit_effects.py")
     args = parser.parse_args(argv)
+    if args.effects:
+        effects()
+        return
     paths = sorted((ROOT / "scenarios").glob("*.toml"))
     if args.scenarios != "all":
         wanted = set(args.scenarios.split(","))
@@ -60,6 +66,21 @@ def main(argv=None) -> None:
               f"{tot['friction']:.1f} | {tot['integrator']:.3f} | {tot['coupling']:+.3f} | {wall:.0f} |",
               flush=True)
     print(f"\nworst energy residual: {worst[0]:.2e} J ({worst[1]})")
+
+
+def effects() -> None:
+    """Per rig effect (heave_sine, 0.25 s): the residual against its tolerance and the effect's own
+    terms [J] at the end (each one's share of the balance; leaving it out moves the residual by it)."""
+    from stewart.sim.energy_audit import EnergyAudit
+
+    print("| effect | energy residual [J] | tolerance [J] | ratio | volume residual [m^3] | its terms [J] |")
+    print("|---|---|---|---|---|---|")
+    for name, (_, terms) in EFFECTS.items():
+        audit = EnergyAudit()
+        _, b = audited_run(effect_scenario(name), audit=audit)
+        own = ", ".join(f"{t} {b.contribution(t)[-1]:+.3g}" for t in terms) or "(none: the flows' law)"
+        print(f"| {name} | {b.worst_residual_j:.2e} | {b.tolerance_j:.2e} | {b.worst_residual_j / b.tolerance_j:.2f} | "
+              f"{b.worst_volume_residual_m3:.1e} | {own} |", flush=True)
 
 
 if __name__ == "__main__":

@@ -1,5 +1,5 @@
 """The energy and oil-volume audit over issue 16's rig effects (stewart.sim.energy_audit,
-energy_audit_hose, energy_audit_mechanism): each effect on heave_sine (0.25 s) closes within the
+energy_audit_hose, energy_audit_mechanism): each effect on heave_sine (0.15 s; cushions 0.25 s) closes within the
 derived tolerance with its own terms, and each has a negative control that can fail: its term left
 out of the balance (the residual grows by exactly that term, far beyond the tolerance), or the
 audit told the plant without the effect (play, flow saturation, oil temperature)."""
@@ -23,6 +23,10 @@ BASE = open(scenario_path("heave_sine")).read()
 # 0.5 m stroke, so a 0.249 m cushion zone is entered by up to 5 mm
 EFFECTS = {
     "hoses": ("[hose]\nlength_m = 2.0\n", ("hose_line", "hose_resistance", "hose_transport")),
+    # 0.2 m: a line mode the step cannot resolve, its terms backward Euler (hose.line_theta)
+    "short hoses": ("[hose]\nlength_m = 0.2\n", ("hose_line", "hose_resistance", "hose_transport")),
+    "hoses, aerated oil, supply": ("[hose]\nlength_m = 2.0\n\n[oil]\nair_fraction = 0.005\npressure_slope = 6.0\n"
+                                   "\n[supply]\n", ("hose_line", "hose_resistance", "hose_transport")),
     "cushions": ("[cushion]\nlength_m = 0.249\nstiffness_n_per_m = 1e7\ndamping_n_s_per_m = 1e5\n",
                  ("cushion", "cushion_damping", "explicit_springs")),
     "joint friction": ("[platform]\nuniversal_joint_friction_n_m = 5.0\nuniversal_joint_damping_n_m_s_per_rad = 50.0\n"
@@ -37,7 +41,9 @@ EFFECTS = {
 }
 
 
-def effect_scenario(name, duration_s=0.25):
+def effect_scenario(name, duration_s=None):
+    """heave_sine with the effect's tables, 0.15 s (the cushions 0.25 s: the legs enter the zone at 0.1 s)."""
+    duration_s = duration_s or (0.25 if name == "cushions" else 0.15)
     text = BASE.replace("[trajectory]", EFFECTS[name][0] + "\n[trajectory]", 1)
     return parse_scenario(text, "x.toml").with_overrides(duration_s=duration_s)
 
@@ -66,6 +72,14 @@ def test_each_effect_balances_with_its_own_terms(name):
         np.testing.assert_allclose(dropped.residual_j - b.residual_j, -part, rtol=0,
                                    atol=max(1e-9 * size, 1e-3 * b.tolerance_j))
         assert not dropped.closes
+    if name in ("hoses", "short hoses"):
+        # the lumped line's transport term: h q [(p_v - p) - (h(p_v) - h(p))] ~ -(p / E) of the
+        # line's work (h(p) = E (exp(p/E) - 1), constant E), the line's pressures below the supply:
+        # at most p_s / E of the resistance's dissipation (plus the line's kinetic energy's share,
+        # 20 %); measured 0.016 (2 m) and 0.012 (0.2 m) against p_s / E = 0.021
+        p = effect_scenario(name).hydraulics
+        ratio = abs(b.put_in["hose_transport"][-1]) / b.dissipated["hose_resistance"][-1]
+        assert 0.1 * p.supply_pressure_pa / p.bulk_modulus_pa < ratio < 1.2 * p.supply_pressure_pa / p.bulk_modulus_pa
 
 
 def test_an_audit_told_no_play_does_not_close():

@@ -276,7 +276,7 @@ class EnergyAudit:
         mujoco.mj_mulM(m, d, self._mdv, dv)
         # 1/2 dv' M0 dv, less the work of what the implicit velocity update adds to M0 dv = h f
         implicit = float(d.qvel @ self._mdv) - h * float(d.qvel @ (d.qfrc_smooth + d.qfrc_constraint))
-        term["integrator"] = 0.5 * float(dv @ self._mdv) - implicit
+        term["integrator"] += 0.5 * float(dv @ self._mdv) - implicit  # (+= : the lines' own, energy_audit_hose)
         mujoco.mj_mulM(m, d, self._mdv, d.qvel)
         # h v1' (Coriolis + gravity - joint springs)(q0): the springs' potential is MuJoCo's too
         self.step_rows.append((0.5 * float(d.qvel @ self._mdv),  # 1/2 v1' M0 v1
