@@ -69,18 +69,43 @@ def main(argv=None) -> None:
 
 
 def effects() -> None:
-    """Per rig effect (heave_sine, 0.25 s): the residual against its tolerance and the effect's own
-    terms [J] at the end (each one's share of the balance; leaving it out moves the residual by it)."""
+    """Per rig effect (heave_sine, 0.15 s; cushions 0.25 s): the residual against its tolerance, the
+    effect's own terms [J] at the end (each one's share of the balance), and the negative controls:
+    the worst residual / tolerance with each term left out, or with the audit told the plant
+    without the effect (play: no gap; saturation: unsaturated edges; temperature: the 40 degC
+    [hydraulics])."""
+    import math
+
+    from test_energy_audit_effects import BASE
+
+    from stewart.physics import mechanism_forces as mf
+    from stewart.scenario.schema import parse_scenario
     from stewart.sim.energy_audit import EnergyAudit
 
-    print("| effect | energy residual [J] | tolerance [J] | ratio | volume residual [m^3] | its terms [J] |")
-    print("|---|---|---|---|---|---|")
+    print("| effect | energy residual [J] | tolerance [J] | ratio | volume residual [m^3] | its terms [J] | "
+          "ratio without it |")
+    print("|---|---|---|---|---|---|---|")
     for name, (_, terms) in EFFECTS.items():
         audit = EnergyAudit()
-        _, b = audited_run(effect_scenario(name), audit=audit)
-        own = ", ".join(f"{t} {b.contribution(t)[-1]:+.3g}" for t in terms) or "(none: the flows' law)"
+        scenario = effect_scenario(name)
+        _, b = audited_run(scenario, audit=audit)
+        own = ", ".join(f"{t} {b.contribution(t)[-1]:+.3g}" for t in terms) or "(the flows' law)"
+        controls = [f"{t}: {audit.balance(drop=(t,)).worst_residual_j / b.tolerance_j:.3g}" for t in terms]
+        wrong = None
+        if name == "play":
+            c = audit.mechanism.c.copy()
+            c[mf._HALF] = 0.0
+            wrong = EnergyAudit(mechanism=c)
+        elif name == "flow saturation":
+            wrong = EnergyAudit(valve=dataclasses.replace(scenario.valve, max_edge_flow_m3_per_s=math.inf))
+        elif name == "oil temperature":
+            wrong = EnergyAudit(params=parse_scenario(BASE, "x.toml").hydraulics)
+        if wrong is not None:
+            _, w = audited_run(scenario, audit=wrong)
+            controls.append(f"told without: {w.worst_residual_j / w.tolerance_j:.3g} "
+                            f"(volume {w.worst_volume_residual_m3 / w.volume_tolerance_m3:.2g})")
         print(f"| {name} | {b.worst_residual_j:.2e} | {b.tolerance_j:.2e} | {b.worst_residual_j / b.tolerance_j:.2f} | "
-              f"{b.worst_volume_residual_m3:.1e} | {own} |", flush=True)
+              f"{b.worst_volume_residual_m3:.1e} | {own} | {'; '.join(controls)} |", flush=True)
 
 
 if __name__ == "__main__":

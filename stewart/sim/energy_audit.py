@@ -6,17 +6,21 @@
 
 Counted per physics step [t_n, t_n+1] of length h (docs/hydraulics.md section 9.6):
 - stored: the rigid bodies' kinetic and potential energy (MuJoCo's own, mjENBL_ENERGY: platform,
-  payload, barrels and rods, gravity and joint springs such as the base mounts), the oil of the twelve chambers U = V u(p)
-  (stewart.physics.oil_energy, exact for the chamber model) and the cavities' -p_floor C;
+  payload, barrels and rods, gravity), the oil of the twelve chambers U = V u(p)
+  (stewart.physics.oil_energy, exact for the chamber model) and the cavities' -p_floor C; with
+  hoses the lines' oil nodes and kinetic energy ("hose_line", stewart.sim.energy_audit_hose); the
+  mounts' springs ("mount_spring": MuJoCo's, taken out of "potential", and the dead-zone spring of
+  play) and the cushions' ("cushion"; stewart.sim.energy_audit_mechanism);
 - put in: the energy the flows through the valves' P and T ports carry, h(p_s) Q_P - h(p_T) Q_T
-  ("supplied"); the disturbance wrench ("external"); the explicit mechanism forces in
-  qfrc_applied (spherical-joint friction, mount springs, play, end-stop cushions:
-  "applied"; their springs' energy shows as this work, not as stored); the work of the soft
-  loop-closure and joint-limit constraints ("constraints"); the jump of a payload change ("events");
+  ("supplied"); the disturbance wrench ("external"); the work of the soft loop-closure and
+  joint-limit constraints ("constraints"); the jump of a payload change ("events"); the explicit
+  springs' step defect ("explicit_springs") and the lumped line's transport term ("hose_transport");
 - dissipated: the metering edges (h(p_up) - h(p_down)) Q ("valve"); the edges' laminar null
   leakage, internal and external leakage ("leakage"); the relief volume's h(p_max) ("relief");
   the seal friction (viscous and Stribeck in the leg force, Coulomb as MuJoCo's frictionloss rows,
-  or b as MuJoCo joint damping) and the joints' frictionloss and damping ("friction");
+  or b as MuJoCo joint damping: "friction"); the universal and spherical joints' friction
+  ("joint_friction"), the mounts' damping ("mount_damping"), the cushions' ("cushion_damping"),
+  the lines' resistance ("hose_resistance");
 - the scheme's own first-order terms, computed exactly: MuJoCo's step ("integrator", dissipated:
   1/2 dv' M0 dv, the change of the inertia over the step against the Coriolis work at its start,
   the exact potential change (gravity, joint springs) against their work, and what the implicit
@@ -47,7 +51,11 @@ volume tolerance. A cavity kept while its chamber is above the floor is oil the 
 (cavitation = "lost"): `created_volume_m3`, which must be 0.
 
 The audit follows the legs' state and MjData between physics steps, so it needs the readable
-loop (simulate runs it when an audit is given); it costs ~1 ms per physics step.
+loop (simulate runs it when an audit is given); it costs ~1 ms per physics step. The valve flow
+saturation and the oil temperature add no term: they change the flow law and the coefficients
+the audit reads from the run's legs (docs/hydraulics.md 9.6.1). balance(drop=...) and
+EnergyAudit(params=, valve=, mechanism=) are the negative controls: a term left out, or the
+audit told another plant, must break the balance (tests/test_energy_audit_effects.py).
 """
 
 from __future__ import annotations
