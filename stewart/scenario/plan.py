@@ -34,7 +34,7 @@ from stewart.physics.platform_model import Platform, load_platform
 from stewart.scenario.feasibility import check_hold_point, check_payload_changes
 from stewart.scenario.schema import DEFAULT_SINGLE_CHANNEL_DT_S, Scenario
 from stewart.sim.leg_control import leg_defaults, nominal_hydraulic_leg, nominal_leg_plant
-from stewart.sim.loop import equilibrium_leg_forces
+from stewart.sim.loop import equilibrium_leg_forces, simulate
 from stewart.sim.references import LegReferences, control_times, leg_references, reference_forces
 from stewart.sim.timing import check_control_period, latency_steps
 
@@ -100,6 +100,27 @@ class RunPlan:
         except (ParameterError, ConfigError, TypeError) as exc:
             key = "controller.params" if params else "controller"
             raise ScenarioError(str(exc), path=scenario.path, key=key) from None
+
+
+    def simulate(self, controller, *, duration_s: float | None = None, disturbances=None, progress=None,
+                 should_stop=None):
+        """One run of `controller` on this plan's TRUE plant: the one place a plan becomes a
+        stewart.sim.loop.simulate call, so that every command (run, compare, sweep, tune, freqresp,
+        qualify, omct, the stability battery) simulates the same plant: the scenario's hydraulics
+        and every plant model ([valve] [oil] [supply] [cushion] [hose] [oil_temperature]), the control
+        latency, the disturbances and seed, the plan's references and hold forces.
+
+        duration_s [s]: the scenario's when None; disturbances: the scenario's when None."""
+        sc = self.scenario
+        return simulate(
+            self.platform, self.trajectory, controller,
+            duration_s=sc.duration_s if duration_s is None else duration_s,
+            hydraulics=sc.hydraulics, control_dt_s=self.control_dt_s,
+            disturbances=sc.disturbances if disturbances is None else disturbances, seed=sc.seed,
+            references=self.references, hold_forces_n=self.hold_forces_n,
+            progress=progress, should_stop=should_stop, control_latency_s=self.control_latency_s,
+            valve=sc.valve, oil=sc.oil, supply=sc.supply, cushion=sc.cushion, hose=sc.hose,
+            oil_temperature=sc.oil_temperature)
 
 
 def _platform_kwargs(scenario: Scenario) -> dict:
@@ -186,7 +207,7 @@ def _same_motion(a: Scenario, b: Scenario) -> bool:
 
 def prepare(scenario: Scenario, controllers: Iterable[str] | None = None, *,
             reuse: RunPlan | None = None, params: dict | None = None,
-            params_source: str | None = None) -> RunPlan:
+            params_source: str | None = None, trajectory=None) -> RunPlan:
     """Load the model with the scenario's overrides, build the trajectory and its leg references
     (reachability, joint limits, leg clearance), the hold forces and hold point, and check the
     control period, the latency and every controller that will run (default: the scenario's own);
@@ -198,10 +219,14 @@ def prepare(scenario: Scenario, controllers: Iterable[str] | None = None, *,
     on the rest (latency, stroke, limits, hold point, nominal plant, controllers) is still made.
     Ignored when the model or the motion differ.
     params: {controller: {parameter: value}} over the scenario's (a parameter file, named by
-    params_source in the messages)."""
+    params_source in the messages).
+    trajectory: a trajectory object (stewart.motion's `sample(t)`, about the model's home pose)
+    that replaces the scenario's [trajectory] table (the qualification battery's test signals);
+    every check is made on it as on the table's."""
     names = [scenario.controller.name] if controllers is None else list(controllers)
     overrides = {k: dict(v) for k, v in (params or {}).items()}
-    if reuse is not None and reuse.platform is not None and _same_motion(reuse.scenario, scenario):
+    if reuse is not None and trajectory is None and reuse.platform is not None \
+            and _same_motion(reuse.scenario, scenario):
         # The same motion, another plant: the nominal leg keeps the modal masses, takes this
         # scenario's nominal hydraulics.
         leg = nominal_hydraulic_leg(scenario.nominal_hydraulics,
@@ -232,14 +257,14 @@ def prepare(scenario: Scenario, controllers: Iterable[str] | None = None, *,
     cueing = None
     motion_key = "trajectory" if scenario.cueing is None else "cueing"
     try:
-        if scenario.cueing is None:
+        if trajectory is None and scenario.cueing is None:
             trajectory = trajectory_from_dict(
                 dict(scenario.trajectory),
                 home_position=platform.home_position,
                 home_quaternion=platform.home_quaternion,
                 base_dir=Path(scenario.path).parent,
             )
-        else:  # vehicle motion -> the cueing's set points (stewart.cueing)
+        elif trajectory is None:  # vehicle motion -> the cueing's set points (stewart.cueing)
             spec = parse_cueing(dict(scenario.cueing), base_dir=Path(scenario.path).parent,
                                 data_dirs=scenario.data_dirs)
             trajectory, limits = build_cueing(spec, platform, scenario.hydraulics, control_dt_s=control_dt,
