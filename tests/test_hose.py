@@ -250,3 +250,23 @@ def test_a_cavitated_valve_port_refills_as_a_chamber_does(cavitation):
         assert hose.cavitation_volume_m3[0] == 0.0 and plain.cavitation_volume_m3[0] == 0.0
     else:
         assert left["port"] == dt and left["chamber"] == dt
+
+
+def test_hoses_with_aerated_oil_and_a_supply_both_loops():
+    """[hose] with [oil] (E(p)) and [supply] together: the compiled loop equals the readable one
+    bit for bit (one process computes both), and the supply sees the lines' port flows (its
+    pressure droops below the setting as the valves open)."""
+    base = open(scenario_path("heave_sine")).read()
+    sc = parse_scenario(base.replace("[trajectory]", "[hose]\nlength_m = 2.0\n\n[oil]\nair_fraction = 0.005\n"
+                                     "\n[supply]\n\n[trajectory]", 1), "x.toml").with_overrides(duration_s=0.2)
+    plan = prepare(sc, ["cascade"])
+    runs = {loop: simulate(plan.platform, plan.trajectory, plan.controller("cascade"), duration_s=sc.duration_s,
+                           hydraulics=sc.hydraulics, control_dt_s=plan.control_dt_s, references=plan.references,
+                           hold_forces_n=plan.hold_forces_n, control_latency_s=plan.control_latency_s,
+                           oil=sc.oil, supply=sc.supply, hose=sc.hose, loop=loop)
+            for loop in ("reference", "fast")}
+    for key in ("pos", "u", "p1", "p2", "force", "qpos", "supply_pressure"):
+        np.testing.assert_array_equal(getattr(runs["fast"], key), getattr(runs["reference"], key), err_msg=key)
+    assert set(runs["fast"].plant_models) >= {"hose", "oil", "supply"}
+    ps = runs["fast"].supply_pressure
+    assert np.all(np.isfinite(ps)) and np.min(ps) < ps[0] - 1e3  # the lines' port flows reach the supply
