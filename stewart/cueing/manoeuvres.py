@@ -19,6 +19,7 @@ steering amplitude is scaled so that the peak lateral specific force equals `pea
 `deceleration_m_s2` with a linear onset over `onset_s` from `speed_m_s` until it stops (the
 deceleration then drops to 0 over `onset_s`, the stopping jerk softened), f = (-a, 0, g).
 step: a sustained specific force (f_x, f_y) reached by a minimum-jerk ramp over `ramp_s`.
+random: seeded band-limited Gaussian vehicle motion in all six cues (`_random`), for held-out tests.
 Every manoeuvre starts with `lead_s` at rest and ends `tail_s` after the motion; samples at 1 ms.
 """
 
@@ -74,6 +75,17 @@ MANOEUVRES: dict[str, dict[str, Param]] = {
              "ramp_s": Param(0.5, "s", 0.0, 60.0, "minimum-jerk ramp to the sustained value", "design choice"),
              "hold_s": Param(40.0, "s", 0.0, 540.0, "time the force is held", "the washout's return (~5/w_b)"),
              **_COMMON},
+    "random": {"seed": Param(0.0, "-", 0.0, 2.0**31, "seed of the random generator (an integer)", "design choice"),
+               "duration_s": Param(30.0, "s", 0.0, 540.0, "length of the random motion", "design choice",
+                                   positive=True),
+               "rms_m_s2": Param((1.0, 1.0, 0.3), "m/s^2", 0.0, 9.0, "RMS of f_x, f_y, f_z - g",
+                                 "design choice: a brisk drive"),
+               "rms_deg_s": Param((2.0, 2.0, 5.0), "deg/s", 0.0, 100.0, "RMS of the roll, pitch, yaw rate",
+                                  "design choice"),
+               "bandwidth_hz": Param(0.5, "Hz", 0.0, 20.0, "corner of the second-order low-pass (damping 0.7) "
+                                     "that shapes the white noise", "design choice: driver and road inputs",
+                                     positive=True),
+               **_COMMON},
 }
 
 __all__ = ["MANOEUVRES", "SAMPLE_S", "manoeuvre"]
@@ -156,6 +168,32 @@ def _step(p: dict) -> VehicleMotion:
     return VehicleMotion(t, f, np.zeros((t.size, 3)), name="step")
 
 
+def _random(p: dict) -> VehicleMotion:
+    """Gaussian white noise through a second-order low-pass (exact discretisation, damping 0.7),
+    scaled to the RMS per channel, faded in and out over 1 s (minimum jerk) inside the manoeuvre."""
+    h = SAMPLE_S
+    if float(p["seed"]) != int(p["seed"]):
+        raise ConfigError(f"seed = {p['seed']!r}; give an integer", key="seed")
+    dur = p["lead_s"] + p["duration_s"] + p["tail_s"]
+    t = np.arange(int(round(dur / h)) + 1) * h
+    w, z = 2.0 * np.pi * p["bandwidth_hz"], 0.7
+    phi = expm(np.array([[0.0, 1.0], [-w * w, -2.0 * z * w]]) * h)
+    noise = np.random.default_rng(int(p["seed"])).standard_normal((t.size, 6))
+    x = np.zeros((2, 6))
+    out = np.empty((t.size, 6))
+    for k in range(t.size):
+        out[k] = x[0]
+        x = phi @ x + np.array([[0.0], [1.0]]) * noise[k]
+    tm = t - p["lead_s"]
+    fade = _smooth(tm / 1.0) * _smooth((p["duration_s"] - tm) / 1.0)
+    inside = (tm >= 0) & (tm <= p["duration_s"])
+    scale = np.concatenate([p["rms_m_s2"], np.radians(p["rms_deg_s"])])
+    std = out[inside].std(axis=0)
+    out = out / np.where(std > 0, std, 1.0) * scale * fade[:, None]
+    f = out[:, :3] + np.array([0.0, 0.0, GRAVITY_M_S2])
+    return VehicleMotion(t, f, out[:, 3:], name="random")
+
+
 def manoeuvre(name: str, params: Mapping[str, Any] | None = None) -> VehicleMotion:
     """The bundled manoeuvre `name` (MANOEUVRES) with `params` over its defaults (validated)."""
     if not isinstance(name, str) or name not in MANOEUVRES:
@@ -165,6 +203,8 @@ def manoeuvre(name: str, params: Mapping[str, Any] | None = None) -> VehicleMoti
         length = (1.0 if name == "lane_change" else p["cycles"]) * p["period_s"]
     elif name == "braking":
         length = p["speed_m_s"] / p["deceleration_m_s2"] + p["onset_s"]
+    elif name == "random":
+        length = p["duration_s"]
     else:
         length = p["ramp_s"] + p["hold_s"]
     if p["lead_s"] + length + p["tail_s"] > MAX_MANOEUVRE_S:
@@ -174,4 +214,6 @@ def manoeuvre(name: str, params: Mapping[str, Any] | None = None) -> VehicleMoti
         return _lateral(p, name)
     if name == "braking":
         return _braking(p)
+    if name == "random":
+        return _random(p)
     return _step(p)

@@ -38,7 +38,10 @@ stopping distance; the applied tilt brakes before the exact limit), rate and acc
 and bounds on the accelerations. The tilt acceleration that
 is applied is clipped once more as in the classical tracker, so the applied tilt never exceeds
 its rate or acceleration limit whatever the solver's tolerance. If OSQP returns no solution the
-step applies the last plan's next input and is counted (`stats()["fallback_steps"]`).
+step applies the last plan's next input, and from the second failure in a row brakes every axis
+to rest at its acceleration bound (replaying the shifted plan repeats its last input: measured, a
+platform commanded 15 strokes away on a random manoeuvre with `reference_decay_s = 1000`); counted
+(`stats()["fallback_steps"]`).
 """
 
 from __future__ import annotations
@@ -60,6 +63,7 @@ from stewart.cueing.vehicle import GRAVITY_M_S2
 N_DOF = 8  # x, y, z, roll_t, pitch_t, roll_r, pitch_r, yaw
 EPS = 1e-3  # OSQP tolerances (absolute and relative)
 MAX_ITER = 100  # OSQP iterations per step; an unfinished iterate is used (counted) and the tilt clipped
+CUE_MARGIN = 0.9  # share of a perception threshold the cue bounds keep to (rate_cue_bound_deg_s)
 JOINT_INTERVALS = 3  # intervals (spread over the horizon) at which the joint limits are constrained
 _TILT = (3, 4)
 _ROT = (5, 6, 7)
@@ -104,11 +108,20 @@ MPC_PARAMS: dict[str, Param] = {
     "tilt_limit_deg": CLASSICAL_PARAMS["tilt_limit_deg"],
     "tilt_rate_limit_deg_s": CLASSICAL_PARAMS["tilt_rate_limit_deg_s"],
     "tilt_acceleration_limit_deg_s2": CLASSICAL_PARAMS["tilt_acceleration_limit_deg_s2"],
-    "rate_cue_bound_deg_s": Param((3.0, 3.0, ANGULAR_RATE_THRESHOLD_DEG_S[2]), "deg/s", 0.0, 1e3,
+    "rate_cue_bound_deg_s": Param(tuple(CUE_MARGIN * v for v in ANGULAR_RATE_THRESHOLD_DEG_S), "deg/s", 0.0, 1e3,
                                   "largest roll, pitch, yaw rate (tilt included) not backed by a vehicle rate "
-                                  "of its sign", "the perception thresholds (no false rotational cue), roll "
-                                  "and pitch at the tilt rate limit 3 deg/s (the classical washout's tilt rate)",
+                                  "of its sign", "90 % of the perception thresholds (no false rotational cue): a "
+                                  "bound at the threshold itself is crossed wherever it is active (the quintic "
+                                  "between the 10 ms states overshoots it by up to 6 %, the legs' error adds)",
                                   positive=True),
+    "total_tilt_limit_deg": Param(15.0, "deg", 0.0, 60.0, "largest total roll and pitch (tilt plus rotational "
+                                  "cue), a soft bound", "the tilt limit: without it the rotational cue held 3-5 deg "
+                                  "of extra tilt at 2-3 deg/s on the take-off (a tilt limit of 20 deg in effect); "
+                                  "13.0 deg keeps the tilt's heave deficit g (1 - cos) under 90 % of the heave "
+                                  "threshold (docs/cueing.md)"),
+    "reference_preview": Param(0.0, "-", 0.0, 1.0, "1: the vehicle's future cue is known over the horizon "
+                               "(a scripted or recorded manoeuvre); 0: predicted from its past (no preview)",
+                               "0: a simulator with a pilot in the loop does not know the future"),
     "stroke_margin_m": Param(0.02, "m", 0.0, 1.0, "stroke kept free at each end of every leg",
                              "design choice: covers the linearised leg lengths (measured on the bundled "
                              "manoeuvres, tests/test_cueing_mpc.py)"),
@@ -238,6 +251,13 @@ class MpcCueing:
         self._q_prev = d_u.T @ (jw[:, None] * first)  # linear term from u_prev
         self._qx = e_u.T @ (wgt[:, None] * np.vstack(cx))  # linear term = qx @ x0 + qr @ ref
         self._qr = e_u.T @ (wgt[:, None] * np.vstack(cr))
+        # With preview: the vehicle's cue (f - f_rest, omega) averaged over each interval, (n * 6).
+        pick_f = np.kron(np.eye(n), np.hstack([np.eye(3), np.zeros((3, 3))]))
+        pick_w = np.kron(np.eye(n), np.hstack([np.zeros((3, 3)), np.eye(3)]))
+        c_prev = np.vstack([-pick_f, -pick_w, np.zeros((e_u.shape[0] - 6 * n, 6 * n))])
+        self._qr_preview = e_u.T @ (wgt[:, None] * c_prev)
+        edges = np.concatenate([[0.0], ends]) / self.h
+        self._preview_edges = np.maximum(np.round(edges).astype(np.int64), np.arange(n + 1))  # >= 1 sample each
         # Constraints: legs (stroke, speed), tilt angle and rate, input bounds.
         jac = np.asarray(limits.jacobian) @ _POSE
         margin = float(p["stroke_margin_m"])
@@ -251,18 +271,29 @@ class MpcCueing:
         rate_sel = _POSE[3:6]  # total roll, pitch, yaw rate
         u_bound = np.array([p["acceleration_limit_m_s2"]] * 3 + [self.acc_limit] * 2
                            + [p["angular_acceleration_limit_rad_s2"]] * 3)
+        self._u_bound = u_bound
         self._cue_bound = np.radians(np.asarray(p["rate_cue_bound_deg_s"], dtype=float))
         # The tilt angle's rows start at the first interval ending after a tilt at its rate limit
         # can stop, and allow the stopping distance beyond the limit: a tilt at the rate limit close
         # to the angle limit could otherwise not satisfy them (infeasible QP). The applied tilt then
         # brakes before the exact limit (`step`).
-        ns = 0
-        zero = lambda rows: np.zeros((rows, ns))  # noqa: E731
         stop_s = self.rate_limit / self.acc_limit
         late = np.flatnonzero(ends >= stop_s) if np.any(ends >= stop_s) else np.array([n - 1])
         tilt_lim_qp = self.tilt_limit + self.rate_limit**2 / (2.0 * self.acc_limit)
         late_sel = np.kron(np.eye(n)[late], tilt_sel)
         nl = 2 * late.size
+        # The total roll and pitch (tilt + rotational cue) under total_tilt_limit_deg, softly: one
+        # slack >= 0 per row (a vehicle rotation can carry the total beyond it faster than the
+        # rate bounds can bring it back, which as a hard row would make the QP infeasible).
+        ns = nl
+        zero = lambda rows: np.zeros((rows, ns))  # noqa: E731
+        total_lim = math.radians(p["total_tilt_limit_deg"])
+        total_sel = np.kron(np.eye(n)[late], _POSE[3:5])
+        slack = np.eye(ns)
+        # An excess e [rad] lowers f_z by about g sin(limit) e: weighted 1e4 x a heave cue error (a hard
+        # bound in effect while it can be kept).
+        w_slack = 1e4 * np.repeat(tau[late], 2) * (g * math.sin(total_lim)
+                                                   / SPECIFIC_FORCE_THRESHOLD_M_S2[2]) ** 2
         # Joint coordinates (stewart.cueing.workspace), linearised at home by central differences.
         self._joint_blocks = np.unique(np.round(np.linspace(1, n - 1, JOINT_INTERVALS)).astype(np.int64))
         jc = np.zeros((36, 6))
@@ -287,6 +318,9 @@ class MpcCueing:
              np.full(2 * n, self.rate_limit)),
             (blk(rate_sel) @ vel_u, zero(3 * n), blk(rate_sel) @ x0_vel, np.zeros(3 * n), np.zeros(3 * n)),
             (u_id, zero(nu), np.zeros((nu, 2 * N_DOF)), np.tile(-u_bound, n), np.tile(u_bound, n)),
+            (total_sel @ pos_u, -slack, total_sel @ x0_pos, np.full(ns, -np.inf), np.full(ns, total_lim)),
+            (total_sel @ pos_u, slack, total_sel @ x0_pos, np.full(ns, -total_lim), np.full(ns, np.inf)),
+            (np.zeros((ns, nu)), slack, np.zeros((ns, 2 * N_DOF)), np.zeros(ns), np.full(ns, np.inf)),
         ]
         sizes = [f[0].shape[0] for f in fam]
         offsets = np.concatenate([[0], np.cumsum(sizes)])
@@ -299,7 +333,8 @@ class MpcCueing:
         self._hi0 = np.concatenate([f[4] for f in fam])
         self._ns = ns
         self._slack_cost = np.zeros(ns)
-        self._P = sparse.csc_matrix(np.triu(e_u.T @ (wgt[:, None] * e_u) + np.diag(reg) + p_jerk))
+        p_u = e_u.T @ (wgt[:, None] * e_u) + np.diag(reg) + p_jerk
+        self._P = sparse.csc_matrix(np.triu(np.block([[p_u, np.zeros((nu, ns))], [np.zeros((ns, nu)), np.diag(w_slack)]])))
         self._limits = limits
         self._jac_t = np.ascontiguousarray(np.asarray(limits.jacobian).T)
         self._pos_u, self._x0_pos = pos_u, x0_pos
@@ -324,15 +359,22 @@ class MpcCueing:
         self._u_prev = np.zeros(N_DOF)  # the last applied accelerations
         self._slow = np.zeros(6)  # the low-passed cue (f - f_rest, omega), predicted to persist
         self._fallbacks = 0
+        self._failed_in_row = 0
         self._unfinished = 0
         self._solve_s = []
         self._iters = []
 
-    def step(self, f, omega):
+    def _cue(self, f, omega) -> np.ndarray:
+        """The cue the MPC tracks, (..., 6): the scaled f - f_rest [m/s^2] and omega [rad/s]."""
+        return np.concatenate([self.k_f * (np.asarray(f, dtype=float) - (0.0, 0.0, self.g)),
+                               np.asarray(omega, dtype=float)], axis=-1)
+
+    def step(self, f, omega, preview=None):
         """Offsets (6,), rates, accelerations at the step's start for the vehicle's f (3,) [m/s^2]
-        and omega (3,) [rad/s] (assumed to last over the horizon); advances one period."""
-        cue = np.concatenate([self.k_f * (np.asarray(f, dtype=float) - (0.0, 0.0, self.g)),
-                              np.asarray(omega, dtype=float)])
+        and omega (3,) [rad/s]; advances one period. preview: the cue (`_cue`) averaged over each
+        interval of the horizon (blocks, 6), the future known (reference_preview = 1); None: the
+        future predicted from the past (module docstring)."""
+        cue = self._cue(f, omega)
         self._slow += (cue - self._slow) * (1.0 - math.exp(-self.h / float(self.params["reference_persistence_s"])))
         ref = np.concatenate([cue - self._slow, self._slow])
         x0 = np.concatenate([self.pos, self.vel])
@@ -359,7 +401,8 @@ class MpcCueing:
             lo[self._joint_rows] -= jerr
             hi[self._joint_rows] -= jerr
         ax0 = self._ax @ x0
-        q = np.concatenate([self._qx @ x0 + self._qr @ ref + self._q_prev @ self._u_prev, self._slack_cost])
+        lin = self._qr @ ref if preview is None else self._qr_preview @ np.asarray(preview, dtype=float).ravel()
+        q = np.concatenate([self._qx @ x0 + lin + self._q_prev @ self._u_prev, self._slack_cost])
         self._solver.update(q=q, l=lo - ax0, u=hi - ax0)
         res = self._solver.solve(raise_error=False)
         iters = int(res.info.iter)
@@ -370,12 +413,16 @@ class MpcCueing:
         self._iters.append(iters)
         if res.info.status_val in (1, 2, -2) and res.x is not None and np.all(np.isfinite(res.x)):
             self._unfinished += int(res.info.status_val == -2)
+            self._failed_in_row = 0
             u = np.array(res.x[:N_DOF])
             plan = res.x[:self._nu]
             self._plan = np.concatenate([plan[N_DOF:], plan[-N_DOF:]])  # shifted by one interval
         else:  # no solution: the last plan's next input (then clipped below), counted
             self._fallbacks += 1
+            self._failed_in_row += 1
             u = np.array(self._plan[:N_DOF])
+            if self._failed_in_row > 1:  # the shifted plan repeats its last input: brake to rest instead
+                u = np.clip(-self.vel / self.h, -self._u_bound, self._u_bound)
             self._plan = np.concatenate([self._plan[N_DOF:], self._plan[-N_DOF:]])
         h = self.h
         for k in _TILT:  # the applied tilt keeps its limits exactly (as the classical tracker)
@@ -392,7 +439,19 @@ class MpcCueing:
 
     def run(self, f, omega):
         """`step` over N inputs: offsets, rates, accelerations (N, 6)."""
-        out = [self.step(fk, wk) for fk, wk in zip(np.asarray(f, dtype=float), np.asarray(omega, dtype=float))]
+        f, omega = np.asarray(f, dtype=float), np.asarray(omega, dtype=float)
+        if not self.params["reference_preview"]:
+            out = [self.step(fk, wk) for fk, wk in zip(f, omega)]
+        else:  # the future of the given samples (the last one held beyond them), averaged per interval
+            cue = self._cue(f, omega)
+            last = self._preview_edges[-1]
+            padded = np.vstack([cue, np.repeat(cue[-1:], last, axis=0)]) if cue.shape[0] else cue
+            csum = np.vstack([np.zeros((1, 6)), np.cumsum(padded, axis=0)])
+            e = self._preview_edges
+            out = []
+            for k in range(cue.shape[0]):
+                seg = (csum[k + e[1:]] - csum[k + e[:-1]]) / (e[1:] - e[:-1])[:, None]
+                out.append(self.step(f[k], omega[k], preview=seg))
         return tuple(np.array([o[i] for o in out]).reshape(-1, 6) for i in range(3))
 
     def stats(self) -> dict:
