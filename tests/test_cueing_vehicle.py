@@ -123,3 +123,22 @@ def test_takeoff_csv_is_what_the_script_writes(tmp_path):
     out = tmp_path / "t.csv"
     subprocess.run([sys.executable, str(script), "--out", str(out)], check=True, capture_output=True)
     assert out.read_text() == (sd() / "data" / "takeoff_737.csv").read_text()
+
+
+def test_random_manoeuvre_is_seeded_band_limited_and_at_rest_outside():
+    a = manoeuvre("random", {"seed": 3, "duration_s": 30.0})
+    b = manoeuvre("random", {"seed": 3, "duration_s": 30.0})
+    c = manoeuvre("random", {"seed": 4, "duration_s": 30.0})
+    t = np.arange(0.0, a.duration_s, 1e-3)
+    fa, wa = a.at(t)
+    assert np.array_equal(fa, b.at(t)[0]) and not np.allclose(fa, c.at(t)[0])
+    rest = (t < 1.0) | (t > 31.0)  # lead_s 1 s, the motion 30 s, then the tail
+    assert np.allclose(fa[rest], [0.0, 0.0, 9.81], atol=1e-12) and np.allclose(wa[rest], 0.0, atol=1e-12)
+    inner = (t > 2.0) & (t < 30.0)  # past the 1 s fades: the RMS asked for, within 10 % (the scale
+    # is set over the whole 30 s, the inner 28 s differ by the noise's own variance estimate)
+    got = np.concatenate([(fa - [0.0, 0.0, 9.81])[inner].std(axis=0), np.degrees(wa[inner].std(axis=0))])
+    assert np.allclose(got, [1.0, 1.0, 0.3, 2.0, 2.0, 5.0], rtol=0.10), got
+    # Band-limited: the 0.5 Hz second-order low-pass leaves < 1 % of the power above 5 Hz.
+    spec = np.abs(np.fft.rfft(fa[inner, 0])) ** 2
+    freq = np.fft.rfftfreq(int(inner.sum()), 1e-3)
+    assert spec[freq > 5.0].sum() < 0.01 * spec.sum()
