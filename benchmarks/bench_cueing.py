@@ -5,7 +5,8 @@
 Per algorithm: the whole step (the MPC: bounds, the exact corrections, OSQP's update and solve,
 the applied-tilt clip) timed around each call of `step` in Python, median / 99th percentile / max
 over the manoeuvre, best of --repeat runs of the median; the classical washout's compiled run
-divided by its steps. A bare `mujoco.mj_step` loop of the platform model (0.5 ms step) timed in
+divided by its steps, and so the MPC with preview (the whole run over its steps: its p99 and
+max are that mean). A bare `mujoco.mj_step` loop of the platform model (0.5 ms step) timed in
 the same process gives the ratio; `uptime`'s load average before and after (a shared machine:
 the coordinator re-measures on a quiet one).
 """
@@ -49,7 +50,7 @@ def main() -> None:
     vehicle = manoeuvre(args.manoeuvre)
     bare = bare_us(platform)
     rows = []
-    for algo, period in (("classical", 5e-4), ("mpc", 1e-2)):
+    for algo, period in (("classical", 5e-4), ("mpc", 1e-2), ("mpc preview", 1e-2)):
         t = np.arange(0.0, vehicle.duration_s, period)
         f, w = vehicle.at(t)
         meds, p99s, maxs = [], [], []
@@ -57,6 +58,12 @@ def main() -> None:
             if algo == "classical":
                 a = ClassicalWashout.from_dict({}, period)
                 a.run(f[:0], w[:0])  # compiled (or loaded from the cache) outside the timing
+                start = time.perf_counter()
+                a.run(f, w)
+                per = np.array([(time.perf_counter() - start) / t.size])
+            elif algo == "mpc preview":  # the future averaged per interval inside `run`: whole run / steps
+                a = MpcCueing.from_dict({"reference_preview": 1.0}, period, limits=limits,
+                                        reference_point_m=(0.0, 0.0, 1.0))
                 start = time.perf_counter()
                 a.run(f, w)
                 per = np.array([(time.perf_counter() - start) / t.size])

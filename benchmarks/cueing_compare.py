@@ -128,6 +128,8 @@ def row(name, ctrl, algo, scale, m):
             "f_false": f["false_cue_share"], "f_corr_xyz": [f[a]["correlation"] for a in "xyz"],
             "w_rmse": w["rmse"], "w_false": w["false_cue_share"],
             "f_rmse_command": m["command"]["specific_force"]["rmse"],
+            "f_false_command": m["command"]["specific_force"]["false_cue_share"],
+            "w_false_command": m["command"]["angular_rate"]["false_cue_share"],
             "stroke_use": ws["stroke_use"], "velocity_use": ws["velocity_use"],
             "valve_use": ws["valve_opening_use"], "binding": ws["binding"], "limit_hit": ws["limit_hit"],
             "solver": m.get("solver"), "compute_s_per_step": m.get("compute_s_per_step"),
@@ -150,10 +152,12 @@ def cases(pairs, held_out):
                with_values(load_scenario(ROOT / "scenarios" / f"cueing_{pair}_mpc.toml"), values))
 
 
-def verdict(c, m) -> str:
-    """The issue's target: >= 15 % lower felt specific-force RMSE, no more false cues, no limit hit."""
-    gain = 1 - m["f_rmse"] / c["f_rmse"]
-    ok = gain >= 0.15 and m["f_false"] <= c["f_false"] and m["w_false"] <= c["w_false"] and not m["limit_hit"]
+def verdict(c, m, tail: str = "") -> str:
+    """The issue's target: >= 15 % lower specific-force RMSE, no more false cues, no limit hit;
+    tail "" for the felt cue (the sensors), "_command" for the set points' cue at the head."""
+    gain = 1 - m["f_rmse" + tail] / c["f_rmse" + tail]
+    ok = (gain >= 0.15 and m["f_false" + tail] <= c["f_false" + tail] and m["w_false" + tail] <= c["w_false" + tail]
+          and not m["limit_hit"])
     return "met" if ok else "not met"
 
 
@@ -199,12 +203,16 @@ def main() -> None:
               f"{r['f_rmse']:.3f} ({xyz}) | {r['f_false']:.3f} | {np.degrees(r['w_rmse']):.2f} | {r['w_false']:.3f} | "
               f"{r['binding']} ({max(r['stroke_use'], r['valve_use']):.2f}) | {'yes' if r['limit_hit'] else 'no'} "
               f"| {solve} |")
-    print("\n| set | manoeuvre | controller | MPC vs classical, felt f RMSE | f false cues | ω false cues | target |")
-    print("|---|---|---|---|---|---|---|")
+    print("\n| set | manoeuvre | controller | MPC vs classical: felt f RMSE | f false cues | ω false cues | target (felt) "
+          "| set points' f RMSE | f / ω false cues | target (set points) |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for i in range(0, len(rows), 2):
         c, m = rows[i], rows[i + 1]
-        print(f"| {c['set']} | {c['manoeuvre']} | {c['controller']} | {100 * (1 - m['f_rmse'] / c['f_rmse']):+.1f} % | "
-              f"{c['f_false']:.3f} -> {m['f_false']:.3f} | {c['w_false']:.3f} -> {m['w_false']:.3f} | {verdict(c, m)} |")
+        print(f"| {c['set']} | {c['manoeuvre']} | {c['controller']} | {100 * (m['f_rmse'] / c['f_rmse'] - 1):+.1f} % | "
+              f"{c['f_false']:.3f} -> {m['f_false']:.3f} | {c['w_false']:.3f} -> {m['w_false']:.3f} | {verdict(c, m)} | "
+              f"{100 * (m['f_rmse_command'] / c['f_rmse_command'] - 1):+.1f} % | "
+              f"{c['f_false_command']:.3f} -> {m['f_false_command']:.3f} / {c['w_false_command']:.3f} -> "
+              f"{m['w_false_command']:.3f} | {verdict(c, m, '_command')} |")
     if args.json:
         Path(args.json).write_text(json.dumps({"rows": rows, "bare_mj_step_us": bare, "load": load_avg(),
                                                "mpc_overrides": args.mpc}, indent=1))
