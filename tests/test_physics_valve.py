@@ -18,7 +18,13 @@ from stewart.physics.hydraulics import (
     valve_flows,
     valve_leakage,
 )
-from stewart.physics.valve import ValveParams, flow_curve
+from stewart.physics.valve import (
+    D633_SLEW_RATE_PER_S,
+    ValveParams,
+    flow_curve,
+    full_stroke_time_s,
+    slew_rate_for_full_stroke,
+)
 
 P = HydraulicParams()
 W, Z = P.spool_omega_rad_s, P.spool_damping_ratio
@@ -46,7 +52,10 @@ def _run_spool(valve, u_of_step, n_steps, dt, n_legs=1):
 
 def test_defaults_are_the_d633_class_valve():
     v = ValveParams()
-    assert v.spool_slew_rate_per_s == pytest.approx(1 / 0.012)  # 0-100 % in <= 12 ms
+    # 0-100 % in <= 12 ms (D633 data sheet) with the 80 Hz / 0.7 spool: 97.56 1/s (issue 16; the
+    # 1/12 ms = 83.3 1/s before took 13.7 ms)
+    assert v.spool_slew_rate_per_s == pytest.approx(slew_rate_for_full_stroke(0.012, W, Z), rel=1e-4)
+    assert full_stroke_time_s(v.spool_slew_rate_per_s, W, Z) <= 0.012
     assert (v.lap_fraction, v.hysteresis_fraction) == (0.0, 0.0)
     assert math.isinf(v.leakage_decay_fraction) and v.is_linear_curve
 
@@ -83,17 +92,18 @@ def test_small_signal_frequency_response_matches_the_transfer_function():
         assert math.degrees(np.angle(meas / g)) == pytest.approx(0.0, abs=0.02)
 
 
-def test_large_signal_step_ramps_at_the_slew_rate():
+@pytest.mark.parametrize("slew", [D633_SLEW_RATE_PER_S, 1 / 0.012], ids=["default", "before issue 16"])
+def test_large_signal_step_ramps_at_the_slew_rate(slew):
     # full step 0 -> 1: accelerate (linear), ramp at exactly slew, then the linear approach once
     # w^2 e < 2 z w slew (e = 1 - x_v); closed form of each phase
-    valve = ValveParams()
+    valve = ValveParams(spool_slew_rate_per_s=slew)
     slew, dt = valve.spool_slew_rate_per_s, 1e-5
     xs, xr = _run_spool(valve, lambda k: 1.0, 2000, dt)
     x = xs[:, 0]
     dx = np.diff(x)
     ramp = np.flatnonzero(xr[1:, 0] == slew)  # steps that end on the limit
     # ramp: one contiguous stretch, increments of exactly slew dt
-    assert ramp.size > 800 and np.all(np.diff(ramp) == 1)
+    assert ramp.size > 700 and np.all(np.diff(ramp) == 1)  # 7.3 ms (default) or 9.0 ms (83.3 1/s)
     # (the entry step ends on the limit but its mean rate is still below it)
     np.testing.assert_allclose(dx[ramp[1:]], slew * dt, rtol=1e-9)
     # closed form phases
@@ -109,9 +119,14 @@ def test_large_signal_step_ramps_at_the_slew_rate():
     t_full = t1 + (1 - e_star - x1) / slew + t3
     k_full = int(np.argmax(x >= 1.0))
     assert k_full * dt == pytest.approx(t_full, abs=3 * dt)
+    # the same closed form in the library; the default reaches 100 % at 12.000 ms (the data
+    # sheet's <= 12 ms), the old 83.3 1/s at 13.720 ms (closed form 13.715)
+    assert full_stroke_time_s(slew, W, Z) == pytest.approx(t_full, rel=1e-9)
+    if slew == D633_SLEW_RATE_PER_S:
+        assert k_full * dt <= 0.012 + 2 * dt
     assert ramp[0] * dt == pytest.approx(t1, abs=2 * dt)
     assert x[ramp[-1] + 1] == pytest.approx(1 - e_star, abs=2 * slew * dt)
-    # ramp extrapolated over the full stroke: 1/slew (the data sheet's 0-100 % time, 12 ms)
+    # ramp extrapolated over the full stroke: 1/slew
     assert 1.0 / (dx[ramp[1:]].mean() / dt) == pytest.approx(1 / slew, rel=1e-12)
 
 
@@ -140,6 +155,28 @@ def test_overlap_is_a_dead_band_then_the_linear_shift():
         legs.advance_into(np.array([0.25]), np.zeros(1), np.array([0.09]), f)
     assert legs.state[0, 2] == pytest.approx(0.09, abs=1e-9)
     assert (legs.state[0, 0], legs.state[0, 1]) == (p1, p2)
+
+
+@pytest.mark.parametrize("c0", [math.inf, 0.01, 0.03], ids=["constant leakage", "c0 1 %", "c0 3 %"])
+def test_pressure_gain_inside_the_dead_band_follows_the_leakage_decay(c0):
+    """Issue 16 ("Also"): inside an overlap's dead band only the covered edges' laminar leakage
+    sets a blocked chamber's pressure, kl_PA (ps - p1) = kl_AT (p1 - pT) with kl = Kl c0/(c0 + cover),
+    so p1(u) = (ps (c0 + lap + u) + pT (c0 + lap - u)) / (2 (c0 + lap)): the pressure gain is
+    (ps - pT) / (2 (c0 + lap)) per unit spool (lap = c0 = 1 %: 525 MPa, i.e. 5.25 MPa per 1 % of
+    stroke) and the null leakage per edge Kl c0/(c0 + lap). With constant leakage (c0 = inf, the
+    default) the gain is 0 while every covered edge keeps the critically lapped valve's Kl."""
+    lap = 0.01
+    q = P.replace(internal_leakage_m3_per_s_pa=0.0)
+    valve = ValveParams(lap_fraction=lap, leakage_decay_fraction=c0)
+    ps, pt, kl = q.supply_pressure_pa, q.tank_pressure_pa, q.valve_null_leakage_m3_per_s_pa
+    us = np.linspace(-0.9 * lap, 0.9 * lap, 7)
+    p1 = np.array([steady_pressures(0.25, 0.0, u, q, valve=valve)[0] for u in us])
+    c = c0 if math.isfinite(c0) else 1e300
+    np.testing.assert_allclose(p1, (ps * (c + lap + us) + pt * (c + lap - us)) / (2 * (c + lap)), rtol=1e-9)
+    gain = np.polyfit(us, p1, 1)[0]
+    assert gain == pytest.approx((ps - pt) / (2 * (c + lap)), rel=1e-6, abs=1e-3)
+    kl_p, kl_m = valve_leakage(0.0, q, valve)
+    assert float(kl_p) == float(kl_m) == pytest.approx(kl * c / (c + lap), rel=1e-12)
 
 
 def test_underlap_doubles_the_null_flow_gain():

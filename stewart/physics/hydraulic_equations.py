@@ -1,8 +1,8 @@
 """The valve-cylinder equations as plain numpy functions, vectorised over legs (hydraulics.md
 sections 1 and 5): regularised orifice flows, valve edges and leakage, chamber volumes, pressure
-rates and their Jacobian, chamber and friction forces, the spool's exact ZOH, one linearly implicit
-step and the steady pressures. Tests, the linearisation and the hold point use them; the compiled
-kernel (stewart.physics.hydraulic_kernel) is checked against them.
+rates and their Jacobian, chamber and friction forces, the spool's exact ZOH and the steady
+pressures. Tests, the linearisation, the hold point and the numpy production step
+(stewart.physics.pressure_step, the compiled kernel's twin) use them.
 
 Conventions (docs/ARCHITECTURE.md): x [m] piston position from full retraction, v [m/s] > 0
 extending; p1 cap side, p2 rod side [Pa gauge]; spool in [-1, 1], u > 0 connects P->A and B->T.
@@ -25,10 +25,10 @@ from stewart.physics.valve import ValveParams
 _ATM_PA = 101325.0
 
 __all__ = [
+    "applied_leg_force",
     "chamber_force",
     "chamber_volumes",
     "friction_force",
-    "linearly_implicit_step",
     "port_flows",
     "pressure_jacobian",
     "pressure_rates",
@@ -162,10 +162,11 @@ def chamber_volumes(x, params: HydraulicParams):
 
 def pressure_rates(p1, p2, x, v, spool, params: HydraulicParams, supply_pressure_pa=None, *,
                    valve: ValveParams | None = None, oil: OilParams | None = None,
-                   tank_pressure_pa=None):
+                   tank_pressure_pa=None, modulus=None):
     """(dp1/dt, dp2/dt) [Pa/s] of hydraulics.md 1.3/1.8 (continuity, internal and external leakage).
 
-    With `oil`, beta = E(p_i) of stewart.physics.oil per chamber.
+    With `oil`, beta = E(p_i) of stewart.physics.oil per chamber; `modulus` (E1, E2) [Pa] given
+    overrides both (the production step takes E at the step's mid-pressure).
     """
     q1, q2 = valve_flows(spool, p1, p2, params, supply_pressure_pa, valve=valve,
                          tank_pressure_pa=tank_pressure_pa)
@@ -173,8 +174,7 @@ def pressure_rates(p1, p2, x, v, spool, params: HydraulicParams, supply_pressure
     p1, p2, v = (np.asarray(a, dtype=float) for a in (p1, p2, v))
     qi = params.internal_leakage_m3_per_s_pa * (p1 - p2)
     ce = params.external_leakage_m3_per_s_pa
-    b1 = effective_bulk_modulus(p1, params.bulk_modulus_pa, oil) if oil is not None else params.bulk_modulus_pa
-    b2 = effective_bulk_modulus(p2, params.bulk_modulus_pa, oil) if oil is not None else params.bulk_modulus_pa
+    b1, b2 = modulus if modulus is not None else _moduli(p1, p2, params, oil)
     dp1 = b1 / v1 * (q1 - params.cap_area_m2 * v - qi - ce * p1)
     dp2 = b2 / v2 * (q2 + params.rod_area_m2 * v + qi - ce * p2)
     return dp1, dp2
@@ -182,7 +182,7 @@ def pressure_rates(p1, p2, x, v, spool, params: HydraulicParams, supply_pressure
 
 def pressure_jacobian(p1, p2, x, spool, params: HydraulicParams, supply_pressure_pa=None, *,
                       valve: ValveParams | None = None, oil: OilParams | None = None,
-                      tank_pressure_pa=None):
+                      tank_pressure_pa=None, modulus=None):
     """Analytic d(dp1/dt, dp2/dt)/d(p1, p2): (J11, J12, J21, J22) [1/s] (hydraulics.md 5.2).
 
     With `oil` the modulus is frozen at E(p_i) (its slope dE/dp is left out: that is the
@@ -203,9 +203,15 @@ def pressure_jacobian(p1, p2, x, spool, params: HydraulicParams, supply_pressure
     dq2 = -kv * (g_pb * a_m * signed_sqrt_slope(ps - p2, pcr) + g_bt * a_p * signed_sqrt_slope(p2 - pt, pcr)) \
         - (kl_m + kl_p)
     v1, v2 = chamber_volumes(x, params)
-    b1 = effective_bulk_modulus(p1, params.bulk_modulus_pa, oil) if oil is not None else params.bulk_modulus_pa
-    b2 = effective_bulk_modulus(p2, params.bulk_modulus_pa, oil) if oil is not None else params.bulk_modulus_pa
+    b1, b2 = modulus if modulus is not None else _moduli(p1, p2, params, oil)
     return (b1 / v1 * (dq1 - ci - ce), b1 / v1 * ci, b2 / v2 * ci, b2 / v2 * (dq2 - ci - ce))
+
+
+def _moduli(p1, p2, params: HydraulicParams, oil: OilParams | None):
+    if oil is None:
+        return params.bulk_modulus_pa, params.bulk_modulus_pa
+    return (effective_bulk_modulus(p1, params.bulk_modulus_pa, oil),
+            effective_bulk_modulus(p2, params.bulk_modulus_pa, oil))
 
 
 def chamber_force(p1, p2, params: HydraulicParams):
@@ -232,6 +238,16 @@ def stribeck_excess(v, params: HydraulicParams):
     return (fs - fc) * np.exp(-((v / vs) ** 2)) * np.tanh(v / ve)
 
 
+def applied_leg_force(p1, p2, v, params: HydraulicParams):
+    """The leg force [N] the co-simulation applies over the next step (the kernel's force_out):
+    A1 p1 - A2 p2 - stribeck_excess(v), and - b v when params.viscous_friction = "explicit" (with
+    "joint_damping" MuJoCo's slide-joint damping carries b; Coulomb is its frictionloss always)."""
+    f = chamber_force(p1, p2, params) - stribeck_excess(v, params)
+    if params.viscous_friction == "explicit":
+        f = f - params.viscous_friction_n_s_per_m * np.asarray(v, dtype=float)
+    return f
+
+
 def spool_zoh_matrices(omega_rad_s: float, zeta: float, dt: float):
     """Exact ZOH discretisation of x_v'' = w^2 (u - x_v) - 2 z w x_v': (Ad (2,2), Bd (2,)).
 
@@ -251,65 +267,6 @@ def _spool_zoh(omega_rad_s: float, zeta: float, dt: float):
                   [0.0, 0.0, 0.0]])
     e = scipy.linalg.expm(a * dt)  # augmented-matrix trick: [[Ad, Bd], [0, 1]]
     return e[:2, :2].copy(), e[:2, 2].copy()
-
-
-def linearly_implicit_step(state, x, v, u_cmd, dt, params: HydraulicParams, supply_pressure_pa=None,
-                           spool_matrices=None, *, valve: ValveParams | None = None,
-                           oil: OilParams | None = None, tank_pressure_pa=None, aux=None,
-                           pressure_ceiling_pa=None):
-    """numpy reference of the production step; returns the new state (n, 4) (input untouched).
-
-    1. valve (optional): play on the command (state in aux[:, 0], updated in place);
-    2. spool: exact ZOH step with u_cmd (slew-limited with a valve), then clip to [-1, 1] (rate
-       zeroed at the stop);
-    3. pressures: (I - dt J(p_n)) dp = dt f(p_n, x, v, spool_{n+1}), then clip to
-       [floor, ceiling]; floor = oil.cavitation_pressure_pa or min_pressure_pa. If aux (n, 4) is
-       given, the clipped volumes dp/(beta/V) are added to aux[:, 1] (cap, floor), aux[:, 2]
-       (rod, floor) and aux[:, 3] (both, ceiling).
-    """
-    ps, pt = _pressures(params, supply_pressure_pa, tank_pressure_pa)
-    ad, bd = spool_matrices if spool_matrices is not None else spool_zoh_matrices(
-        params.spool_omega_rad_s, params.spool_damping_ratio, dt)
-    s = np.array(state, dtype=float, copy=True)
-    u = np.asarray(u_cmd, dtype=float)
-    if valve is None:
-        xs = ad[0, 0] * s[:, 2] + ad[0, 1] * s[:, 3] + bd[0] * u
-        xr = ad[1, 0] * s[:, 2] + ad[1, 1] * s[:, 3] + bd[1] * u
-        hit = np.abs(xs) > 1.0
-        xs = np.clip(xs, -1.0, 1.0)
-        xr = np.where(hit, 0.0, xr)
-    else:
-        if valve.hysteresis_fraction > 0.0:
-            if aux is None:
-                raise ConfigError("linearly_implicit_step: a valve with hysteresis needs aux (n, 4)")
-            aux[:, 0] = valve_model.apply_play(aux[:, 0], u, valve.hysteresis_fraction)
-            u = aux[:, 0].copy()
-        xs, xr = valve_model.slew_limited_spool_step(s[:, 2], s[:, 3], u, ad, bd,
-                                                     valve.spool_slew_rate_per_s, dt)
-    p1, p2 = s[:, 0], s[:, 1]
-    kw = dict(valve=valve, oil=oil, tank_pressure_pa=pt)
-    f1, f2 = pressure_rates(p1, p2, x, v, xs, params, ps, **kw)
-    j11, j12, j21, j22 = pressure_jacobian(p1, p2, x, xs, params, ps, **kw)
-    m11, m12, m21, m22 = 1.0 - dt * j11, -dt * j12, -dt * j21, 1.0 - dt * j22
-    det = m11 * m22 - m12 * m21
-    r1, r2 = dt * f1, dt * f2
-    d1 = (m22 * r1 - m12 * r2) / det
-    d2 = (m11 * r2 - m21 * r1) / det
-    pmax = params.pressure_ceiling_pa(ps) if pressure_ceiling_pa is None else pressure_ceiling_pa
-    pmin = params.min_pressure_pa if oil is None else oil.cavitation_pressure_pa
-    n1, n2 = p1 + d1, p2 + d2
-    if aux is not None:
-        v1, v2 = chamber_volumes(x, params)
-        b1 = effective_bulk_modulus(p1, params.bulk_modulus_pa, oil)
-        b2 = effective_bulk_modulus(p2, params.bulk_modulus_pa, oil)
-        g1, g2 = b1 / v1, b2 / v2
-        aux[:, 1] += np.where(n1 < pmin, (pmin - n1) / g1, 0.0)
-        aux[:, 2] += np.where(n2 < pmin, (pmin - n2) / g2, 0.0)
-        aux[:, 3] += np.where(n1 > pmax, (n1 - pmax) / g1, 0.0) + np.where(n2 > pmax, (n2 - pmax) / g2, 0.0)
-    s[:, 0] = np.clip(n1, pmin, pmax)
-    s[:, 1] = np.clip(n2, pmin, pmax)
-    s[:, 2], s[:, 3] = xs, xr
-    return s
 
 
 def steady_pressures(x, v, spool, params: HydraulicParams, supply_pressure_pa=None, p_init=None,

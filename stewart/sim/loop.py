@@ -7,8 +7,10 @@ Rates: the physics step h = model.opt.timestep; the control period is a whole mu
     2. mj_step                                   -> x_{n+1}, v_{n+1}
     3. hydraulics over [t_n, t_{n+1}] with v_{n+1} -> pressures and F_{n+1}
 
-Viscous friction sits in the slide joints' damping (integrated implicitly by implicitfast) and
-Coulomb friction in their frictionloss; the hydraulics adds only the Stribeck excess.
+Coulomb friction sits in the slide joints' frictionloss (a MuJoCo constraint); the hydraulics
+kernel adds the Stribeck excess and the viscous friction b v to the leg force, explicitly from
+v_{n+1} (HydraulicParams.viscous_friction = "explicit"; the old "joint_damping" puts b into the
+slide joints' damping, which implicitfast integrates implicitly).
 
 Loop timing (docs/loop_timing.md): the measurement is sampled at the control instant t_k and the
 command u_k computed from it is applied at t_k + tau (tau = control_latency_s, default one control
@@ -44,6 +46,7 @@ from stewart.physics.supply import SupplyParams
 from stewart.physics.valve import ValveParams
 from stewart.sim import plant_effects
 from stewart.sim.disturbances import Disturbances
+from stewart.sim.friction_stability import check_explicit_friction
 from stewart.sim.recorder import Recorder
 from stewart.sim.references import LegReferences, control_times, leg_references
 from stewart.sim.result import SimulationResult
@@ -62,6 +65,15 @@ _FATAL_WARNINGS = (
 
 
 LOOPS = ("auto", "reference", "fast")
+
+
+def slide_joint_damping(hydraulics: HydraulicParams) -> float:
+    """MuJoCo damping [N s/m] of the slide joints for the true plant: 0 when the viscous seal
+    friction is in the leg force (viscous_friction = "explicit", the default: MuJoCo's implicit
+    damping under-damps the heave mode at 2 ms, docs/hydraulics.md 9.3), else b."""
+    if hydraulics.viscous_friction == "explicit":
+        return 0.0
+    return hydraulics.viscous_friction_n_s_per_m
 
 
 def equilibrium_leg_forces(platform, data: mujoco.MjData) -> np.ndarray:
@@ -114,6 +126,7 @@ def simulate(
     hose: HoseParams | None = None,
     oil_temperature=None,
     loop: str = "auto",
+    audit=None,
 ) -> SimulationResult:
     """Run the closed loop for `duration_s` [s] and return the recorded time series.
 
@@ -146,9 +159,17 @@ def simulate(
     one (ConfigError naming what has no compiled form). Both give the same series (tests/test_fast_loop.py).
     With the compiled loop, should_stop is checked at every event and every max(1, rows // 100)
     control rows instead of every row (progress is reported at the same rows as here).
+
+    audit: a stewart.sim.energy_audit.EnergyAudit observing every physics step (energy and oil
+    volume balance); it needs the readable loop ("auto" runs it; "fast" is refused).
     """
     if loop not in LOOPS:
         raise ConfigError(f"loop = {loop!r} is out of range; valid: {', '.join(LOOPS)}")
+    if audit is not None:
+        if loop == "fast":
+            raise ConfigError("an energy audit observes every physics step in Python: use loop = "
+                              "'auto' or 'reference' with audit")
+        loop = "reference"
     if not (isinstance(duration_s, (int, float)) and math.isfinite(duration_s) and duration_s > 0):
         raise ConfigError(f"duration_s must be a finite number > 0 [s], got {duration_s!r}")
     hydraulics = hydraulics or HydraulicParams()
@@ -187,17 +208,20 @@ def simulate(
     if not np.array_equal(np.asarray(platform.actuator_ids), np.arange(6)) or model.nu != 6:
         raise ConfigError("the model's actuators must be the six leg forces, in leg order")
     # This run's own model (a copy costs ~1 ms): the true plant's seal friction goes into the
-    # slide joints (viscous: damping, integrated implicitly; Coulomb: frictionloss) and payload
-    # changes into the payload body, without touching the caller's model.
+    # slide joints (Coulomb: frictionloss, a constraint; viscous: in the leg force from the
+    # hydraulics kernel, or as joint damping integrated implicitly with the old
+    # viscous_friction = "joint_damping") and payload changes into the payload body, without
+    # touching the caller's model.
     own = dataclasses.replace(platform, model=copy.copy(model))
     slide_v = np.asarray(platform.slide_dof_adr)
-    own.model.dof_damping[slide_v] = hydraulics.viscous_friction_n_s_per_m
+    own.model.dof_damping[slide_v] = slide_joint_damping(hydraulics)
     own.model.dof_frictionloss[slide_v] = hydraulics.coulomb_friction_n
+    check_explicit_friction(own, hydraulics)  # h b / m < 2 (stewart.sim.friction_stability)
     legs = plant_effects.make_legs(hydraulics, valve=valve, oil=oil, supply=supply, hose=hose,
                                    oil_temperature=oil_temperature)
     mechanism = plant_effects.mechanism_constants(own, hydraulics, cushion)
     return _run(own, controller, refs, substeps, legs, disturbances, seed, progress, hold_forces_n,
-                delay, should_stop, loop, mechanism=mechanism, cushion=cushion)
+                delay, should_stop, loop, mechanism=mechanism, cushion=cushion, audit=audit)
 
 
 class _Run:
@@ -235,7 +259,7 @@ def _setup(platform, controller, refs: LegReferences, substeps: int, legs: Hydra
     u_hold = legs.set_hold(x0, static_force)  # applied until the first command arrives
     legs.prepare(r.physics_dt)
     r.ctrl_force = data.ctrl  # the hydraulics kernel writes the next leg forces [N] straight here
-    r.ctrl_force[:] = legs.chamber_force() - legs.stribeck_excess(v0)
+    r.ctrl_force[:] = legs.applied_force(v0)
     # Explicit mechanism forces (spherical friction, mount spring, cushions) into qfrc_applied,
     # like the leg forces from the state at the start of the next step; None: none is on.
     r.mechanism = mechanism
@@ -337,6 +361,7 @@ def _reference_rows(r: _Run, progress, should_stop):
     readout = plant_effects.pressure_readout(legs)  # the controllers' p1, p2 (hoses: a choice)
     mech, qfrc, mech_step = r.mechanism, r.qfrc, mechanism_forces.mechanism_forces_into
     warning_stats, warnings_before = r.warning_stats, r.warnings_before
+    audit = getattr(r, "audit", None)
     row = 0
     complete_rows = 0  # rows with state AND command recorded
     error = None
@@ -384,6 +409,8 @@ def _reference_rows(r: _Run, progress, should_stop):
                 for _ in range(substeps):
                     mj_step(model, data)
                     advance(qpos, qvel, slide_q, slide_v, u, ctrl_force)
+                    if audit is not None:
+                        audit.after_step()
                     if mech is not None:
                         mech_step(qpos, qvel, qfrc, mech)
             else:
@@ -393,6 +420,8 @@ def _reference_rows(r: _Run, progress, should_stop):
                 for i in range(substeps):
                     mj_step(model, data)
                     advance(qpos, qvel, slide_q, slide_v, u_late if i < split else u_now, ctrl_force)
+                    if audit is not None:
+                        audit.after_step()
                     if mech is not None:
                         mech_step(qpos, qvel, qfrc, mech)
 
@@ -416,11 +445,14 @@ def _sensor_layout(model: mujoco.MjModel) -> dict:
 
 def _run(platform, controller, refs: LegReferences, substeps: int, legs: HydraulicLegs, disturbances,
          seed, progress, hold_forces_n=None, delay: int = 0, should_stop=None,
-         loop: str = "reference", mechanism=None, cushion=None) -> SimulationResult:
+         loop: str = "reference", mechanism=None, cushion=None, audit=None) -> SimulationResult:
     """The loop of `simulate` (arguments validated there); one row per control instant refs.t.
     delay: physics steps between sampling and applying a command (the latency)."""
     r = _setup(platform, controller, refs, substeps, legs, disturbances, seed, hold_forces_n, delay,
                mechanism)
+    r.audit = audit
+    if audit is not None:
+        audit.start(r)
     fast = None
     if loop != "reference":
         from stewart.sim import fast_loop
