@@ -156,8 +156,10 @@ def verdict(c, m, tail: str = "") -> str:
     """The issue's target: >= 15 % lower specific-force RMSE, no more false cues, no limit hit;
     tail "" for the felt cue (the sensors), "_command" for the set points' cue at the head."""
     gain = 1 - m["f_rmse" + tail] / c["f_rmse" + tail]
+    # The set points keep the stroke margin by construction (the MPC's rows; classical: the fitted
+    # gain), so a limit hit (valve or stroke in the chain) judges only the felt cue.
     ok = (gain >= 0.15 and m["f_false" + tail] <= c["f_false" + tail] and m["w_false" + tail] <= c["w_false" + tail]
-          and not m["limit_hit"])
+          and not (m["limit_hit"] and not tail))
     return "met" if ok else "not met"
 
 
@@ -168,7 +170,14 @@ def main() -> None:
     ap.add_argument("--held-out", default="all", help="all, none, or comma-separated indices into HELD_OUT")
     ap.add_argument("--mpc", action="append", default=[], help="KEY=VALUE set in the MPC's [cueing] (repeatable)")
     ap.add_argument("--json", default=None)
+    ap.add_argument("--table-from", default=None, help="print the tables of a --json file (no runs)")
     args = ap.parse_args()
+    if args.table_from:
+        saved = json.loads(Path(args.table_from).read_text())
+        print(f"from {args.table_from}: load {saved['load']}, bare mj_step {saved['bare_mj_step_us']:.1f} us, "
+              f"MPC overrides {saved.get('mpc_overrides', [])}\n")
+        tables(saved["rows"])
+        return
     held = HELD_OUT if args.held_out == "all" else () if args.held_out == "none" else tuple(
         HELD_OUT[int(i)] for i in args.held_out.split(","))
     overrides = {}
@@ -191,6 +200,13 @@ def main() -> None:
             if bare is None:
                 bare = bare_step_us(plan)
     print(f"load average after: {load_avg()}; bare mj_step {bare:.1f} us (same process)\n")
+    tables(rows)
+    if args.json:
+        Path(args.json).write_text(json.dumps({"rows": rows, "bare_mj_step_us": bare, "load": load_avg(),
+                                               "mpc_overrides": args.mpc}, indent=1))
+
+
+def tables(rows) -> None:
     print("| set | manoeuvre | controller | algorithm | gain | f RMSE felt [m/s²] (x, y, z) | f false cues "
           "| ω RMSE felt [deg/s] | ω false cues | binding (use) | limit hit | MPC solve median / p99 / max [ms] |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|")
@@ -213,9 +229,6 @@ def main() -> None:
               f"{100 * (m['f_rmse_command'] / c['f_rmse_command'] - 1):+.1f} % | "
               f"{c['f_false_command']:.3f} -> {m['f_false_command']:.3f} / {c['w_false_command']:.3f} -> "
               f"{m['w_false_command']:.3f} | {verdict(c, m, '_command')} |")
-    if args.json:
-        Path(args.json).write_text(json.dumps({"rows": rows, "bare_mj_step_us": bare, "load": load_avg(),
-                                               "mpc_overrides": args.mpc}, indent=1))
 
 
 if __name__ == "__main__":
