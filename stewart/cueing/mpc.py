@@ -13,7 +13,10 @@ washout's tilt coordination. A second constraint keeps every total roll, pitch a
 (tilt and rotational cue) within +-`rate_cue_bound_deg_s` unless the vehicle turns that way faster
 than the bound (then the rate may exceed it in the vehicle's direction only): without it the
 cheapest cue is a fast rotation that lets gravity supply the specific force, a false rotational
-cue. The horizon of `horizon_s` is split into `blocks` intervals, the
+cue. A third, soft (slack variables), keeps the total roll and pitch within `total_tilt_limit_deg`:
+without it the rotational cue adds to the tilt beyond the tilt limit, a heave cue g (1 - cos) the
+linear cue model does not see. With `reference_preview` the vehicle's future cue, averaged over
+each interval, replaces the prediction below (`run` takes it from the input series). The horizon of `horizon_s` is split into `blocks` intervals, the
 first one cueing period long, the others growing geometrically (move blocking: one acceleration
 per interval), and the vehicle's cue is predicted without preview as a persistent part, the cue low-passed
 (first order) over `reference_persistence_s`, plus the rest decaying exponentially with
