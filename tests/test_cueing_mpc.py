@@ -101,7 +101,7 @@ def test_mpc_beats_classical_on_the_lane_change(lane):
     assert mpc.info["solve_s_median"] > 0 and mpc.info["iterations_max"] <= 200
 
 
-def _step_traj(setup, params, f_x=3.5, hold_s=8.0):
+def _step_traj(setup, params, f_x=3.5, hold_s=5.0):
     platform, limits = setup
     vehicle = manoeuvre("step", {"f_x": f_x, "hold_s": hold_s, "tail_s": 1.0})
     return cueing_trajectory(vehicle, "mpc", params, period_s=0.01, home_position=platform.home_position,
