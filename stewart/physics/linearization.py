@@ -12,7 +12,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import fsolve
 
 from stewart.core.errors import ConfigError
 from stewart.physics.hydraulic_params import HydraulicParams
@@ -157,6 +156,8 @@ def linearize(params: HydraulicParams, x0: float, u0: float, mass_kg: float,
         d1, d2 = pressure_rates(q1, q2, x0, v, u0, p)
         return [float(d1) * v1 / (beta * a1 * vs_), float(d2) * v2 / (beta * a1 * vs_),
                 (a1 * q1 - a2 * q2 - ff(v) - load_force_n) / (a1 * ps_)]
+
+    from scipy.optimize import fsolve  # here: `stewart run` does not linearize (~0.5 s of import)
 
     g = _steady_guess(p, u0, load_force_n)
     z, _info, _ier, msg = fsolve(res, [g[0] / vs_, g[1] / ps_, g[2] / ps_], xtol=1e-14, full_output=True)

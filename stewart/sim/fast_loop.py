@@ -45,6 +45,7 @@ import numpy as np
 
 from stewart.sim import _fast_segment
 from stewart.sim import fast_mujoco as fm
+from stewart.sim.cold_start import compile_pays
 from stewart.sim.compile_cache import cache_dir
 from stewart.sim.loop import (
     _FATAL_WARNINGS,
@@ -166,7 +167,7 @@ def prepare(r):
         return None, f"controller {controller.name!r}: est_out must be float64 ({len(step.estimate_names)}, 6)"
     rec, legs = r.rec, r.legs
     n_est = len(step.estimate_names)
-    est_rec = np.full((max(n_est, 1), r.n_rows, 6), np.nan)
+    est_rec = np.empty((max(n_est, 1), r.n_rows, 6))  # every complete row written (Recorder: no NaN fill)
     for i, name in enumerate(step.estimate_names):
         rec.estimates[name] = est_rec[i]
     u_buf = np.zeros(6)
@@ -194,7 +195,11 @@ def prepare(r):
     sens = (r.sensor_cfg, _c(r.sensor_noise), r.sensor_state, int(i_p1), int(i_p2), rec.pos_meas, rec.vel_meas)
     try:  # compile (first use on this machine) or load from the cache, running no row
         segment = segment_for(step.kernel)
-        segment(0, 0, mj, plant, recs, ctl, sens)
+        args = (0, 0, mj, plant, recs, ctl, sens)
+        if r.loop == "auto" and not compile_pays(segment, args, r.n_rows * r.substeps):
+            rec.estimates.clear()
+            return None, "its compiled loop is not in numba's cache yet (stewart.sim.cold_start)"
+        segment(*args)
     except Exception as exc:  # e.g. a user's kernel that does not compile with the loop
         rec.estimates.clear()
         if r.loop == "auto":

@@ -67,26 +67,28 @@ class Recorder:
     filled by the loop."""
 
     def __init__(self, n_rows: int, n_legs: int, nq: int, nv: int):
-        nan = np.nan
-        self.pos = np.full((n_rows, n_legs), nan)
-        self.vel = np.full((n_rows, n_legs), nan)
-        self.u = np.full((n_rows, n_legs), nan)
-        self.spool = np.full((n_rows, n_legs), nan)
-        self.p1 = np.full((n_rows, n_legs), nan)
-        self.p2 = np.full((n_rows, n_legs), nan)
-        self.force = np.full((n_rows, n_legs), nan)
-        self.pose = np.full((n_rows, 7), nan)
-        self.qpos = np.full((n_rows, nq), nan)
-        self.qvel = np.full((n_rows, nv), nan)
-        self.closure = np.full(n_rows, nan)
-        self.supply_pressure = np.full(n_rows, nan)
-        self.return_pressure = np.full(n_rows, nan)
-        self.cavitation_volume = np.full((n_rows, n_legs), nan)
+        # Uninitialised, not NaN-filled (a pass over ~100 MB for a 40 s run): both loops write every
+        # row before it counts, and a failed or interrupted run keeps only those rows
+        # (SimulationResult.truncated), so no unwritten element ever leaves the run.
+        self.pos = np.empty((n_rows, n_legs))
+        self.vel = np.empty((n_rows, n_legs))
+        self.u = np.empty((n_rows, n_legs))
+        self.spool = np.empty((n_rows, n_legs))
+        self.p1 = np.empty((n_rows, n_legs))
+        self.p2 = np.empty((n_rows, n_legs))
+        self.force = np.empty((n_rows, n_legs))
+        self.pose = np.empty((n_rows, 7))
+        self.qpos = np.empty((n_rows, nq))
+        self.qvel = np.empty((n_rows, nv))
+        self.closure = np.empty(n_rows)
+        self.supply_pressure = np.empty(n_rows)
+        self.return_pressure = np.empty(n_rows)
+        self.cavitation_volume = np.empty((n_rows, n_legs))
         self.estimates: dict[str, np.ndarray] = {}
         self.x_meas = np.zeros(n_legs)  # the signals the controller gets this row (stewart.sim.sensors)
         self.v_meas = np.zeros(n_legs)
-        self.pos_meas = np.full((n_rows, n_legs), nan)  # ... recorded: measured length [m]
-        self.vel_meas = np.full((n_rows, n_legs), nan)  # estimated velocity [m/s]
+        self.pos_meas = np.empty((n_rows, n_legs))  # ... recorded: measured length [m]
+        self.vel_meas = np.empty((n_rows, n_legs))  # estimated velocity [m/s]
         self._n_rows = n_rows
         self._n_legs = n_legs
 
