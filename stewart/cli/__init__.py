@@ -217,12 +217,29 @@ def main(argv=None) -> int:
 
 
 
-def console_main() -> int:
-    """The `stewart` console script (and `python -m stewart`): main(), then, when numba's cache
-    of the compiled loops is cold (the first command after installing), the warm-up started in
-    the background (stewart.scenario.warmup; STEWART_NO_WARMUP=1 turns it off)."""
-    code = main()
-    if code != EXIT_INTERNAL:
+# Commands that simulate: only they start the helper and the warm-up of numba's cache.
+SIMULATING = ("run", "compare", "sweep", "tune", "freqresp")
+
+
+def console_main(argv=None) -> int:
+    """The `stewart` console script (and `python -m stewart`): main(). A simulating command on a
+    cold numba cache first starts the helper that compiles the shared kernels beside it
+    (stewart.sim.cold_start; it ends with the command), and afterwards, when both stdout and
+    stderr are a terminal (or STEWART_WARMUP=1 asks for it), the warm-up of every controller's
+    compiled loop in the background (stewart.scenario.warmup). STEWART_NO_WARMUP=1 turns both
+    off; `stewart docs safety` says what they write."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    simulating = bool(argv) and argv[0] in SIMULATING
+    from stewart.sim import cold_start
+
+    if simulating:
+        cold_start.start_helper()
+    try:
+        code = main(argv)
+    finally:
+        cold_start.stop_helper()
+    if simulating and code not in (EXIT_BAD_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_TERMINATED) \
+            and _warmup_wanted():
         from stewart.scenario import warmup
 
         if warmup.start_in_background():
@@ -230,3 +247,14 @@ def console_main() -> int:
                   "after installing (`stewart warmup` does it in the foreground; STEWART_NO_WARMUP=1 "
                   "turns this off)", file=sys.stderr)
     return code
+
+
+def _warmup_wanted() -> bool:
+    """A person at a terminal (stdout and stderr both a tty), or STEWART_WARMUP=1; not in CI logs,
+    pipes or scripts, where a process outliving the command would surprise."""
+    if os.environ.get("STEWART_WARMUP", "") not in ("", "0"):
+        return True
+    try:
+        return sys.stdout.isatty() and sys.stderr.isatty()
+    except (AttributeError, ValueError):  # closed or replaced streams
+        return False

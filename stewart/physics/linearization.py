@@ -157,7 +157,8 @@ def linearize(params: HydraulicParams, x0: float, u0: float, mass_kg: float,
         return [float(d1) * v1 / (beta * a1 * vs_), float(d2) * v2 / (beta * a1 * vs_),
                 (a1 * q1 - a2 * q2 - ff(v) - load_force_n) / (a1 * ps_)]
 
-    from scipy.optimize import fsolve  # here: `stewart run` does not linearize (~0.5 s of import)
+    # imported here: `stewart run` does not linearize (~0.5 s of import off the run path)
+    from scipy.optimize import fsolve
 
     g = _steady_guess(p, u0, load_force_n)
     z, _info, _ier, msg = fsolve(res, [g[0] / vs_, g[1] / ps_, g[2] / ps_], xtol=1e-14, full_output=True)

@@ -65,12 +65,14 @@ def judge(outcome: Outcome) -> Outcome:
     return outcome
 
 
-def run_prepared(prepared: RunPlan, controllers: list[str], *, progress=None, should_stop=None) -> Outcome:
+def run_prepared(prepared: RunPlan, controllers: list[str], *, progress=None, should_stop=None,
+                 loop: str = "auto") -> Outcome:
     """Simulate the scenario under each controller; a failed simulation keeps its partial data.
     Every run uses the plan's model, leg references and hold forces (computed once).
 
     should_stop: checked once per control step (and between runs); when it returns True the
-    current run ends with status "interrupted" and no further run starts."""
+    current run ends with status "interrupted" and no further run starts. loop: as
+    stewart.sim.loop.simulate's (the same series either way; "fast" compiles a cold loop now)."""
     scenario = prepared.scenario
     outcome = Outcome(prepared=prepared)
     if scenario.kind == "single_channel":
@@ -101,6 +103,7 @@ def run_prepared(prepared: RunPlan, controllers: list[str], *, progress=None, sh
                 cushion=scenario.cushion,
                 hose=scenario.hose,
                 oil_temperature=scenario.oil_temperature,
+                loop=loop,
             )
         except SimulationError as exc:
             result = exc.partial

@@ -1,67 +1,48 @@
 """Filling numba's on-disk cache with the compiled loops, so that a run does not wait for numba.
 
 A run's compiled loop (stewart.sim.fast_loop) is one numba function per controller kernel that
-compiles the hydraulics, the recorder, the supply model and the kernel into it; numba recompiles
-those callees inside every new loop, so each controller's first run after installing compiles for
-several seconds (BENCHMARKS.md, "What a user waits for"). `warm()` compiles the loop of every
-built-in controller that has a compiled step, and the kernels of `prepare`, by running a two-row
-plan of the bundled heave_sine scenario, in parallel processes (one per core, at most 3).
+links the hydraulics, the recorder, the supply model and the kernel into it (numba loads those
+callees from its cache but generates code for them again inside every new loop), so each
+controller's loop costs several seconds of CPU to compile once per machine (BENCHMARKS.md, "What a
+user waits for"). Until it is in the cache, runs take the reference loop (stewart.sim.cold_start:
+the same series). `warm()` compiles the loop of every built-in controller that has a compiled
+step, and the kernels of `prepare`, by running a two-row plan of the bundled heave_sine scenario
+with loop="fast", in parallel processes (one per core, at most 3).
 
 Two ways it runs:
 - `stewart warmup` (in the foreground, with one line per controller; for install scripts and CI);
-- in the background after the first `stewart` command on a cold cache (the console script starts
-  `python -m stewart.scenario.warmup` at low priority, detached, and says so on stderr);
-  `STEWART_NO_WARMUP=1` turns this off. A marker beside numba's cache records the sources and
-  versions it was compiled for (`cache_key`); a lock file keeps a second warm-up from starting.
+- in the background after a simulating command (run, compare, sweep, tune, freqresp) on a cold
+  cache, when stdout and stderr are both a terminal or STEWART_WARMUP=1 asks for it (the console
+  script starts `python -m stewart.scenario.warmup` at low priority, detached, and says so on
+  stderr); never for docs, scenarios, sweeps, render, --help or --version, nor in pipes, scripts and
+  CI logs; `STEWART_NO_WARMUP=1` turns it off. A marker beside numba's cache records the sources
+  and versions it was compiled for (`cache_key`); a lock file keeps a second warm-up from starting.
+  It writes only numba's cache and its two files there (docs/safety.md).
 
 This module imports nothing heavy at import time: the console script checks the marker cheaply.
 """
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
-import platform
 import subprocess
 import sys
 import time
 from pathlib import Path
 
+from stewart.sim.compile_cache import cache_key
+
 __all__ = ["cache_key", "is_warm", "start_in_background", "warm"]
 
 _MARKER = "warm.json"
 _LOCK = "warm.lock"
-_ROOTS = ("stewart", "controllers")
 
 
 def _cache_dir() -> Path:
     from stewart.sim.compile_cache import cache_dir
 
     return cache_dir()
-
-
-def cache_key() -> str:
-    """A digest of what the compiled code depends on: every source file's size and time stamp
-    (as numba keys its own cache), numba's version, Python's, the machine type and
-    NUMBA_CACHE_DIR (another cache folder is another cache)."""
-    from importlib.metadata import PackageNotFoundError, version
-
-    h = hashlib.sha256()
-    here = Path(__file__).resolve().parents[2]
-    for root in _ROOTS:
-        for path in sorted((here / root).rglob("*.py")):
-            if "__pycache__" in path.parts:
-                continue
-            st = path.stat()
-            h.update(f"{path.relative_to(here)}:{st.st_size}:{st.st_mtime_ns}\n".encode())
-    try:
-        numba_version = version("numba")
-    except PackageNotFoundError:
-        numba_version = "?"
-    h.update(f"{numba_version} {sys.version_info[:3]} {platform.machine()} "
-             f"{os.environ.get('NUMBA_CACHE_DIR', '')}".encode())
-    return h.hexdigest()[:20]
 
 
 def is_warm(key: str | None = None) -> bool:
@@ -90,7 +71,7 @@ def _warm_one(name: str) -> tuple[str, float, str]:
     scenario = load_scenario(scenarios_dir() / "heave_sine.toml")
     scenario = scenario.with_overrides(duration_s=2.5 * (scenario.physics_dt_s or 5e-4))
     plan = prepare(scenario, [name])
-    outcome = run_prepared(plan, [name])
+    outcome = run_prepared(plan, [name], loop="fast")  # "auto" would not compile a cold loop
     note = "ok" if outcome.runs and outcome.runs[0].result.status == "ok" else f"run {outcome.error}"
     return name, time.perf_counter() - start, note
 
@@ -129,6 +110,10 @@ def warm(controllers=None, *, progress=None) -> list[tuple[str, float, str]]:
                 if progress is not None:
                     progress(f"{done[-1][0]:<10} {done[-1][1]:6.1f} s  {done[-1][2]}")
     if controllers is None and all(note == "ok" for _, _, note in done):
+        from stewart.sim import cold_start
+
+        cold_start.compile_pieces()  # loaded from the cache the loops filled: a helper is not needed
+        (_cache_dir() / cold_start.PIECES_MARKER).write_text(json.dumps({"key": key}) + "\n")
         path = _cache_dir() / _MARKER
         tmp = path.with_suffix(f".tmp{os.getpid()}")
         tmp.write_text(json.dumps({"key": key, "controllers": names}) + "\n")

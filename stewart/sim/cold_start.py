@@ -14,20 +14,39 @@ cache makes the next run compiled.
 
 Break-even (2-core VM, numba 0.68, BENCHMARKS.md): the segment of a built-in controller costs
 ~4-7 s of CPU to compile after the shared pieces are cached; the reference loop costs ~1.3-1.7x a
-bare mj_step more per physics step than the compiled loop (pid, smc, pff, afsmc; ~3.5x cascade,
-~9x ARC), ~20 us on an idle machine: 4-7 s / 20 us = 200k-350k steps. `STEWART_COLD_BUDGET_STEPS`
-sets the budget (0: compile at once, the behaviour before this rule).
+bare mj_step more per physics step than the compiled loop for pid, smc, pff and afsmc (~20 us on
+an idle machine), ~3.5x for cascade and ~9x for ARC (their compute is numpy). The default budget,
+100k physics steps (50 s simulated at 0.5 ms), loses at most ~2 s against compiling at once for the
+first four, ~5 s for cascade and ~12 s for ARC (a run just under the budget); any run saves the
+compilation otherwise. `STEWART_COLD_BUDGET_STEPS` sets it (0: compile at once, the behaviour
+before this rule).
+
+The pieces every reference-loop run compiles first (the recorder row and the hydraulics kernel,
+~4 s of CPU together) compile in parallel: a simulating command on a cold cache (the console
+script, stewart.cli) starts `start_helper()` (one process, `python -m stewart.sim.cold_start`,
+which compiles them into numba's cache and writes a marker) before it loads the simulation,
+compiles the plan's kernels and the controller's own meanwhile (`precompile_compute`), and waits
+for it before the first row (`await_helper`); the console script ends it with the command
+(`stop_helper`). Not on a single core; STEWART_NO_WARMUP=1 turns it off.
 """
 
 from __future__ import annotations
 
+import copy
 import os
+import subprocess
+import sys
+import time
 
-__all__ = ["DEFAULT_BUDGET_STEPS", "budget_steps", "compile_pays", "is_ready", "reference_steps"]
+__all__ = ["DEFAULT_BUDGET_STEPS", "PIECES_MARKER", "await_helper", "budget_steps", "choose_compiled", "compile_pieces",
+           "is_ready", "precompile_compute", "reference_steps", "start_helper", "stop_helper"]
 
-DEFAULT_BUDGET_STEPS = 200_000  # physics steps (100 s simulated at 0.5 ms), the low end above
+DEFAULT_BUDGET_STEPS = 100_000  # physics steps (50 s simulated at 0.5 ms; see above)
 
 _SPENT: dict[int, int] = {}  # id of a segment dispatcher -> reference-loop physics steps run for it
+PIECES_MARKER = "pieces.json"  # in compile_cache.cache_dir(), beside the warm-up's
+_HELPER: list = []  # the helper process this process started, while it may run
+HELPER_TIMEOUT_S = 120.0  # the longest wait for the helper (it compiles ~4 s of CPU)
 
 
 def budget_steps() -> int:
@@ -51,22 +70,131 @@ def is_ready(dispatcher, args) -> bool:
         cache = dispatcher._cache
         key = cache._index_key(sig, dispatcher.targetctx.codegen())
         return key in cache._cache_file._load_index()
-    except Exception:  # noqa: BLE001 (another numba: keep the old behaviour)
+    except Exception:  # another numba: keep the old behaviour
         return True
 
 
-def compile_pays(segment, args, steps: int) -> bool:
-    """True when the run of `steps` physics steps should take the compiled `segment` (ready, or
-    the reference loop's budget for it spent); otherwise counts the steps and returns False."""
+def choose_compiled(segment, args, r, *, forced: bool = False) -> bool:
+    """Whether run `r` (a loop._Run) takes the compiled `segment` (called with `args`): yes when it
+    is ready, when `forced` (loop="fast") or when the reference loop's budget for it is spent
+    with this run's physics steps; otherwise counts them for it and returns False. A helper of
+    this process compiling the shared pieces is waited for first (meanwhile, on the reference
+    path, the controller's own kernels compile here)."""
     if is_ready(segment, args):
         return True
-    spent = _SPENT.get(id(segment), 0) + int(steps)
-    if spent > budget_steps():
-        return True
-    _SPENT[id(segment)] = spent
-    return False
+    spent = _SPENT.get(id(segment), 0) + int(r.n_rows) * int(r.substeps)
+    compiled = forced or spent > budget_steps()
+    if not compiled:
+        _SPENT[id(segment)] = spent
+        precompile_compute(r)
+    await_helper()
+    return compiled
 
 
 def reference_steps() -> int:
     """Physics steps run by the reference loop in this process because a segment was cold."""
     return sum(_SPENT.values())
+
+
+def compile_pieces() -> None:
+    """Compile (or load) the kernels every reference-loop run calls, with the argument types the
+    loop passes (read-only slide indices as Platform's, float64 C arrays): the recorder row
+    (stewart.sim.recorder) and the hydraulics kernel of HydraulicLegs (no hoses)."""
+    import types
+
+    import numpy as np
+
+    from stewart.physics.hydraulic_params import HydraulicParams
+    from stewart.physics.hydraulics import HydraulicLegs
+    from stewart.sim.recorder import Recorder
+
+    legs = HydraulicLegs(HydraulicParams(), 6, dt=5e-4)
+    n_q = 12  # sizes do not enter the compiled signatures
+    data = types.SimpleNamespace(qpos=np.zeros(n_q), qvel=np.zeros(n_q), efc_pos=np.zeros(18))
+    index = np.arange(6, dtype=np.int64)
+    index.setflags(write=False)  # as Platform.slide_qpos_adr / slide_dof_adr
+    force = np.zeros(6)
+    Recorder(1, 6, n_q, n_q).record(0, data, 6, legs.state, force, index, index, 0.5, 0, legs)
+    legs.advance_from_joints(data.qpos, data.qvel, index, index, np.zeros(6), force)
+
+
+def start_helper() -> bool:
+    """Start the helper compiling the shared pieces unless their marker is current, this process
+    may use only one core or STEWART_NO_WARMUP=1; True when started."""
+    if os.environ.get("STEWART_NO_WARMUP", "") not in ("", "0") or _HELPER or _cores() < 2:
+        return False  # asked not to, already started, or no second core to compile on
+    from stewart.sim.compile_cache import cache_key, read_marker
+
+    try:
+        if read_marker(PIECES_MARKER).get("key") == cache_key():
+            return False
+        _HELPER.append(subprocess.Popen([sys.executable, "-m", "stewart.sim.cold_start"],
+                                        stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                        stderr=subprocess.DEVNULL, close_fds=True))
+        return True
+    except OSError:  # no process to spare: the run compiles them itself
+        return False
+
+
+def _cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+def await_helper(timeout_s: float = HELPER_TIMEOUT_S) -> None:
+    """Wait until the helper started by this process is done (at most timeout_s [s])."""
+    if not _HELPER:
+        return
+    proc = _HELPER[0]
+    deadline = time.monotonic() + timeout_s
+    while proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.01)
+    if proc.poll() is not None:
+        _HELPER.clear()
+
+
+def stop_helper() -> None:
+    """End the helper if it still runs (the command ended before it needed it)."""
+    while _HELPER:
+        proc = _HELPER.pop()
+        if proc.poll() is None:
+            proc.terminate()
+            try:
+                proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+
+
+def precompile_compute(r) -> None:
+    """While the helper compiles: compile what a built-in controller's `compute` calls (e.g.
+    AFSMC's compiled step) by one update of a copy of it with the first row's argument types;
+    the run's own controller is untouched. Anything that fails is left to the loop."""
+    controller = r.controller
+    if not _HELPER or not type(controller).__module__.startswith("controllers."):
+        return
+    try:
+        twin = copy.deepcopy(controller)
+        refs, extra = r.refs, {}
+        x = refs.length[0].copy()
+        if getattr(twin, "uses_pressures", False):
+            extra["p1"], extra["p2"] = r.legs.state[:, 0].copy(), r.legs.state[:, 1].copy()
+        if getattr(twin, "uses_reference_forces", False) and refs.force is not None:
+            extra["f_ref"] = refs.force[0]
+        twin.compute(r.t[0], refs.length[0], refs.rate[0], refs.acceleration[0], x, x * 0.0, **extra)
+    except Exception:  # a compile hint only
+        pass
+
+
+def _main() -> int:
+    from stewart.sim.compile_cache import cache_key, write_marker
+
+    key = cache_key()
+    compile_pieces()
+    write_marker(PIECES_MARKER, {"key": key})
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(_main())

@@ -1,14 +1,21 @@
 """Where the compiled loops' generated modules and numba's cache of them live (stewart.sim.fast_loop),
-and the warm-up marker (stewart.scenario.warmup). Imports nothing heavy: the console script asks
-it whether the cache is warm before any simulation module is loaded."""
+the key of what the compiled code depends on (`cache_key`) and the markers beside it (the warm-up's,
+stewart.scenario.warmup; the shared pieces', stewart.sim.cold_start). Imports nothing heavy: the
+console script asks it whether the cache is warm before any simulation module is loaded."""
 
 from __future__ import annotations
 
+import hashlib
+import json
 import os
 import pathlib
+import platform
+import sys
 import tempfile
 
-__all__ = ["cache_dir"]
+__all__ = ["cache_dir", "cache_key", "read_marker", "write_marker"]
+
+_ROOTS = ("stewart", "controllers")
 
 
 def _writable(path: pathlib.Path) -> bool:
@@ -38,3 +45,43 @@ def cache_dir() -> pathlib.Path:
     path = pathlib.Path(tempfile.gettempdir()) / f"stewart-fast-loop-{os.getuid()}"
     path.mkdir(parents=True, exist_ok=True)
     return path
+
+
+def cache_key() -> str:
+    """A digest of what the compiled code depends on: every source file's size and time stamp
+    (as numba keys its own cache), numba's version, Python's, the machine type and
+    NUMBA_CACHE_DIR (another cache folder is another cache)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    h = hashlib.sha256()
+    here = pathlib.Path(__file__).resolve().parents[2]
+    for root in _ROOTS:
+        for path in sorted((here / root).rglob("*.py")):
+            if "__pycache__" in path.parts:
+                continue
+            st = path.stat()
+            h.update(f"{path.relative_to(here)}:{st.st_size}:{st.st_mtime_ns}\n".encode())
+    try:
+        numba_version = version("numba")
+    except PackageNotFoundError:
+        numba_version = "?"
+    h.update(f"{numba_version} {sys.version_info[:3]} {platform.machine()} "
+             f"{os.environ.get('NUMBA_CACHE_DIR', '')}".encode())
+    return h.hexdigest()[:20]
+
+
+def read_marker(name: str) -> dict:
+    """The JSON marker `name` in cache_dir() ({} when absent or unreadable)."""
+    try:
+        data = json.loads((cache_dir() / name).read_text())
+    except (OSError, ValueError):
+        return {}
+    return data if isinstance(data, dict) else {}
+
+
+def write_marker(name: str, data: dict) -> None:
+    """Write the JSON marker `name` in cache_dir() atomically (a reader never sees half of it)."""
+    path = cache_dir() / name
+    tmp = path.with_suffix(f".tmp{os.getpid()}")
+    tmp.write_text(json.dumps(data) + "\n")
+    os.replace(tmp, path)

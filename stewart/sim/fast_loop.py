@@ -45,7 +45,7 @@ import numpy as np
 
 from stewart.sim import _fast_segment
 from stewart.sim import fast_mujoco as fm
-from stewart.sim.cold_start import compile_pays
+from stewart.sim.cold_start import choose_compiled
 from stewart.sim.compile_cache import cache_dir
 from stewart.sim.loop import (
     _FATAL_WARNINGS,
@@ -196,7 +196,7 @@ def prepare(r):
     try:  # compile (first use on this machine) or load from the cache, running no row
         segment = segment_for(step.kernel)
         args = (0, 0, mj, plant, recs, ctl, sens)
-        if r.loop == "auto" and not compile_pays(segment, args, r.n_rows * r.substeps):
+        if not choose_compiled(segment, args, r, forced=r.loop != "auto"):
             rec.estimates.clear()
             return None, "its compiled loop is not in numba's cache yet (stewart.sim.cold_start)"
         segment(*args)
