@@ -3,6 +3,8 @@
     python benchmarks/bench_end_to_end.py                 # the two must-show figures, then the phase tables
     python benchmarks/bench_end_to_end.py --repeat 5 --no-phases
     python benchmarks/bench_end_to_end.py --cold          # also the first run on an empty numba cache
+    python benchmarks/bench_end_to_end.py --cold-only --repeat 3   # only that (from an installed wheel:
+                                                          # run it with that venv's python)
     PYTHONPATH=/path/to/other/checkout python benchmarks/bench_end_to_end.py   # another version
 
 Must-show figures (issue 14), each a median over --repeat, processes and bare loop interleaved:
@@ -34,7 +36,7 @@ import time
 from pathlib import Path
 
 _STEWART = [sys.executable, "-m", "stewart"]
-os.environ["STEWART_NO_WARMUP"] = "1"  # no background compilation beside the timed processes
+os.environ.setdefault("STEWART_NO_WARMUP", "1")  # no background compilation beside the timed processes
 
 
 def _load() -> str:
@@ -98,7 +100,8 @@ def must_show(repeat: int, long_s: float, short_s: float, commands=("run", "comp
     """Wall-time figures (what the issue asks, on an idle machine) and CPU-time figures (user +
     system of the processes and of the bare loop: what a loaded machine distorts least)."""
     print(f"## Must-show figures (median of {repeat}; load average before: {_load()})")
-    _process_s(["run", "heave_sine", "--no-figures", "--duration", "0.1"])  # numba cache, page cache
+    _warm_loops(["afsmc"])  # the compiled loop in numba's cache (a cold one runs the reference loop)
+    _process_s(["run", "heave_sine", "--no-figures", "--duration", "0.1"])  # page cache
     wall, cpu = [], []
     for _ in range(repeat):
         t_short = _process_s(["run", "six_dof_sine", "--no-figures", "--duration", f"{short_s:g}"])
@@ -127,18 +130,99 @@ def must_show(repeat: int, long_s: float, short_s: float, commands=("run", "comp
     print(f"load average after: {_load()}\n")
 
 
-def cold_start() -> None:
-    """First run on an empty numba cache (what a fresh install pays) against a warm one."""
-    with tempfile.TemporaryDirectory() as cache:
-        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
-        args = ["run", "heave_sine", "--no-figures", "--duration", "1"]
-        cold = _process_s(args, env=env)
-        c_cold = _LAST_CPU[0]
-        warm = _process_s(args, env=env)
-        c_warm = _LAST_CPU[0]
-    print(f"## First run after install (empty NUMBA_CACHE_DIR; load average {_load()})")
-    print(f"stewart run heave_sine --no-figures --duration 1: first {cold:.2f} s, second {warm:.2f} s: "
-          f"compilation {cold - warm:.2f} s wall, {c_cold - c_warm:.2f} s CPU\n")
+def _warm_loops(controllers, env=None) -> None:
+    """Compile these controllers' loops into numba's cache (stewart.scenario.warmup.warm)."""
+    code = f"from stewart.scenario.warmup import warm; warm({list(controllers)!r})"
+    with tempfile.TemporaryDirectory() as tmp:
+        subprocess.run([sys.executable, "-c", code], check=True, env=env, cwd=tmp, capture_output=True)
+
+
+# What a first run does on an empty cache: the default, and the two older behaviours.
+COLD_MODES = (
+    ("default: reference loop, pieces compiled by the helper", {}),
+    ("reference loop, no helper (STEWART_NO_WARMUP=1)", {"STEWART_NO_WARMUP": "1"}),
+    ("compile the loop at once, no helper (as before: + STEWART_COLD_BUDGET_STEPS=0)",
+     {"STEWART_NO_WARMUP": "1", "STEWART_COLD_BUDGET_STEPS": "0"}),
+)
+
+
+def cold_start(repeat: int = 1, scenario: str = "heave_sine", duration: float = 1.0) -> None:
+    """The first run after installing: `stewart run SCENARIO --no-figures --duration D` on an empty
+    numba cache (NUMBA_CACHE_DIR and STEWART_CACHE_DIR fresh folders: the installed package's own
+    cache stays as it is), whole process with its helper, against the same run once numba's cache
+    holds its compiled loop (`warm(["afsmc"])`): the difference is what compiling costs the user.
+    The process is the console script's (`console_main`) with a timer around the wait for the
+    helper, so the table also gives the critical path on two free cores: max(the main process's
+    CPU before it waits, the helper's CPU) + the main process's CPU after; on a loaded machine the
+    wall time shows the load, not the parallel compilation."""
+    base = {k: v for k, v in os.environ.items() if k != "STEWART_NO_WARMUP"}
+    args = ["run", scenario, "--no-figures", "--duration", f"{duration:g}"]
+    print(f"## First run after install: `stewart {' '.join(args)}` on an empty numba cache "
+          f"(median of {repeat}; load average before {_load()}; {os.cpu_count()} CPUs)")
+    rows = {label: [] for label, _ in COLD_MODES}
+    warm_runs = []
+    for _ in range(repeat):
+        for label, extra in COLD_MODES:
+            with tempfile.TemporaryDirectory() as cache:
+                env = {**base, **extra, "NUMBA_CACHE_DIR": cache, "STEWART_CACHE_DIR": cache,
+                       "STEWART_NO_WARMUP": extra.get("STEWART_NO_WARMUP", "0")}
+                rows[label].append(_first_run(args, env))
+        with tempfile.TemporaryDirectory() as cache:
+            env = {**base, "NUMBA_CACHE_DIR": cache, "STEWART_CACHE_DIR": cache, "STEWART_NO_WARMUP": "1"}
+            _warm_loops(["afsmc"], env=env)
+            warm_runs.append(_first_run(args, env))
+
+    def med(runs, key):
+        return statistics.median(r[key] for r in runs)
+
+    w_wall, w_path = med(warm_runs, "wall"), med(warm_runs, "path")
+    print("| first run on an empty cache | wall [s] | CPU, all processes [s] | main CPU before the wait / "
+          "helper CPU / main CPU after [s] | critical path on 2 free cores [s] | its extra over the warm run [s] |")
+    print("|---|---|---|---|---|---|")
+    for label, _ in COLD_MODES:
+        runs = rows[label]
+        print(f"| {label} | {med(runs, 'wall'):.2f} | {med(runs, 'cpu'):.2f} | {med(runs, 'before'):.2f} / "
+              f"{med(runs, 'helper'):.2f} / {med(runs, 'after'):.2f} | {med(runs, 'path'):.2f} | "
+              f"{med(runs, 'path') - w_path:+.2f} |")
+    print(f"| the same run, its loop in the cache (warm) | {w_wall:.2f} | {med(warm_runs, 'cpu'):.2f} | "
+          f"{med(warm_runs, 'before'):.2f} / - / {med(warm_runs, 'after'):.2f} | {w_path:.2f} | |")
+    print(f"load average after: {_load()}\n")
+
+
+def _first_run(args: list[str], env: dict) -> dict:
+    with tempfile.TemporaryDirectory() as tmp:
+        child = [sys.executable, __file__, "--first-run-child", json.dumps([*args, "--quiet", "--out", f"{tmp}/out"])]
+        start, cpu = time.perf_counter(), _children_cpu()
+        proc = subprocess.run(child, capture_output=True, text=True, env=env, cwd=tmp)
+        wall, cpu = time.perf_counter() - start, _children_cpu() - cpu
+    if proc.returncode not in (0, 1):
+        raise SystemExit(f"first run exited {proc.returncode}:\n{proc.stderr[-2000:]}")
+    r = json.loads(proc.stdout.strip().splitlines()[-1])
+    r.update(wall=wall, cpu=cpu, path=max(r["before"], r["helper"]) + r["after"])
+    return r
+
+
+def _first_run_child(args: list[str]) -> dict:
+    """console_main(args) with a timer around the wait for the helper (CPU of this process)."""
+    c0 = time.process_time()
+    from stewart.sim import cold_start
+
+    marks = []
+    wait = cold_start.await_helper
+
+    def timed_wait(*a, **k):
+        before = time.process_time()
+        wait(*a, **k)
+        marks.append((before, time.process_time()))
+
+    cold_start.await_helper = timed_wait
+    from stewart.cli import console_main
+
+    console_main(args)
+    end = time.process_time()
+    first = marks[0] if marks else (end, end)
+    helper = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return {"before": first[0] - c0, "after": end - first[1], "helper": helper.ru_utime + helper.ru_stime}
 
 
 # ------------------------------------------------------------------------------ phases (child)
@@ -221,17 +305,26 @@ def main(argv=None) -> None:
     p.add_argument("--phase-duration", type=float, default=10.0, help="simulated seconds of the phase tables")
     p.add_argument("--video", action="store_true", help="time the video in the phase tables (needs the extra)")
     p.add_argument("--cold", action="store_true", help="also time a first run on an empty numba cache")
+    p.add_argument("--cold-only", action="store_true", help="only the first-run table (implies --cold)")
+    p.add_argument("--first-run-child", metavar="ARGS_JSON", help=argparse.SUPPRESS)
     p.add_argument("--child", nargs=3, metavar=("COMMAND", "SCENARIO", "DURATION"), help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     if args.child:
         command, scenario, duration = args.child
         print(json.dumps(_phases(command, scenario, float(duration), args.video)))
         return
+    if args.first_run_child:
+        print(json.dumps(_first_run_child(json.loads(args.first_run_child))))
+        return
+    if args.cold_only:
+        cold_start(args.repeat)
+        return
     if not args.no_must_show:
         must_show(args.repeat, args.long, args.short, [c for c in args.figures_of.split(",") if c])
     if args.cold:
-        cold_start()
+        cold_start(args.repeat)
     if not args.no_phases:
+        _warm_loops(["afsmc", "pid", "smc", "pff"])  # run six_dof_sine's and compare heave_sine's loops
         for command, scenario in (("run", "six_dof_sine"), ("compare", "heave_sine")):
             phase_table(command, scenario, args.phase_duration, args.video)
 

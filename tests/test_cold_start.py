@@ -149,7 +149,7 @@ def test_a_failed_run_keeps_exactly_its_recorded_rows(plan, cold):
 
 
 def test_precompile_compute_leaves_the_controller_untouched(plan, monkeypatch):
-    monkeypatch.setattr(cold_start, "_HELPER", [object()])  # as while a helper runs
+    monkeypatch.setattr(cold_start, "_HELPER", [types.SimpleNamespace(poll=lambda: 0)])  # a helper, done
     ctrl = plan.controller("afsmc", plan.controller_params("afsmc"))
     ctrl.reset()
     before = copy.deepcopy(vars(ctrl))

@@ -98,24 +98,39 @@ def reference_steps() -> int:
 
 def compile_pieces() -> None:
     """Compile (or load) the kernels every reference-loop run calls, with the argument types the
-    loop passes (read-only slide indices as Platform's, float64 C arrays): the recorder row
-    (stewart.sim.recorder) and the hydraulics kernel of HydraulicLegs (no hoses)."""
-    import types
-
+    loop passes (read-only slide indices as Platform's, float64 C arrays): the hydraulics kernel
+    of HydraulicLegs (no hoses), then the recorder row (stewart.sim.recorder)."""
     import numpy as np
 
     from stewart.physics.hydraulic_params import HydraulicParams
     from stewart.physics.hydraulics import HydraulicLegs
-    from stewart.sim.recorder import Recorder
 
     legs = HydraulicLegs(HydraulicParams(), 6, dt=5e-4)
-    n_q = 12  # sizes do not enter the compiled signatures
-    data = types.SimpleNamespace(qpos=np.zeros(n_q), qvel=np.zeros(n_q), efc_pos=np.zeros(18))
+    qpos, index = np.zeros(12), _slide_index()
+    legs.advance_from_joints(qpos, qpos.copy(), index, index, np.zeros(6), np.zeros(6))
+    compile_recorder(legs)
+
+
+def _slide_index():
+    import numpy as np
+
     index = np.arange(6, dtype=np.int64)
     index.setflags(write=False)  # as Platform.slide_qpos_adr / slide_dof_adr
-    force = np.zeros(6)
-    Recorder(1, 6, n_q, n_q).record(0, data, 6, legs.state, force, index, index, 0.5, 0, legs)
-    legs.advance_from_joints(data.qpos, data.qvel, index, index, np.zeros(6), force)
+    return index
+
+
+def compile_recorder(legs) -> None:
+    """Compile (or load) the recorder row as the loop calls it, on a scratch recorder."""
+    import types
+
+    import numpy as np
+
+    from stewart.sim.recorder import Recorder
+
+    n_q = 12  # sizes do not enter the compiled signatures
+    data = types.SimpleNamespace(qpos=np.zeros(n_q), qvel=np.zeros(n_q), efc_pos=np.zeros(18))
+    index = _slide_index()
+    Recorder(1, 6, n_q, n_q).record(0, data, 6, legs.state, np.zeros(6), index, index, 0.5, 0, legs)
 
 
 def start_helper() -> bool:
@@ -169,12 +184,15 @@ def stop_helper() -> None:
 
 def precompile_compute(r) -> None:
     """While the helper compiles: compile what a built-in controller's `compute` calls (e.g.
-    AFSMC's compiled step) by one update of a copy of it with the first row's argument types;
-    the run's own controller is untouched. Anything that fails is left to the loop."""
+    AFSMC's compiled step) by one update of a copy of it with the first row's argument types (the
+    run's own controller is untouched; anything that fails is left to the loop), then the recorder
+    row unless the helper has finished (numba loads it if the helper has cached it meanwhile)."""
     controller = r.controller
-    if not _HELPER or not type(controller).__module__.startswith("controllers."):
+    if not _HELPER:
         return
     try:
+        if not type(controller).__module__.startswith("controllers."):
+            raise TypeError("not a built-in controller: its compute may do more than compute")
         twin = copy.deepcopy(controller)
         refs, extra = r.refs, {}
         x = refs.length[0].copy()
@@ -185,6 +203,9 @@ def precompile_compute(r) -> None:
         twin.compute(r.t[0], refs.length[0], refs.rate[0], refs.acceleration[0], x, x * 0.0, **extra)
     except Exception:  # a compile hint only
         pass
+    if _HELPER and _HELPER[0].poll() is None:
+        # The helper compiles the hydraulics first: the recorder here, unless it is cached by now.
+        compile_recorder(r.legs)
 
 
 def _main() -> int:
