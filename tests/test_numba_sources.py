@@ -1,0 +1,83 @@
+"""numba's cache against the sources (stewart.sim.numba_sources): a cached caller whose callee in
+another file changed gives the callee's new result once the check has run, and a file only touched
+(same text) keeps the cache."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import textwrap
+
+from stewart.sim import numba_sources
+
+_CALLER = """
+from numba import njit
+from pkg.callee import step
+
+@njit(cache=True)
+def run(x):
+    return 10.0 * step(x)
+"""
+_CALLEE = """
+from numba import njit
+
+@njit(cache=True)
+def step(x):
+    return x + {increment}
+"""
+
+
+def _write_callee(pkg, increment: str, stamp_s: float) -> None:
+    path = pkg / "callee.py"
+    path.write_text(_CALLEE.format(increment=increment))
+    os.utime(path, (stamp_s, stamp_s))  # a new time stamp even on a coarse file system
+
+
+def _run(tmp_path, check: bool) -> tuple[str, float, int]:
+    """One process: the check (or not), then the cached caller; what the check found, the result
+    and the caller's cache hits (1: loaded from numba's cache, 0: compiled)."""
+    code = textwrap.dedent(f"""
+        import sys
+        sys.path.insert(0, {str(tmp_path)!r})
+        from stewart.sim.numba_sources import ensure_fresh
+        found = ensure_fresh([{str(tmp_path / "pkg")!r}], {str(tmp_path / "marker.json")!r}) if {check} else "-"
+        from pkg.caller import run
+        print(found.replace(" ", "_"), run(1.0), sum(run.stats.cache_hits.values()))
+    """)
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}  # numba's in-tree cache
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    found, result, hits = out.stdout.split()
+    return found.replace("_", " "), float(result), int(hits)
+
+
+def test_a_changed_callee_in_another_file_reaches_the_cached_caller(tmp_path):
+    pkg = tmp_path / "pkg"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "caller.py").write_text(_CALLER)
+    _write_callee(pkg, "1.0", 1_000_000_000)
+    assert _run(tmp_path, check=True) == ("cleared", 20.0, 0)  # no marker yet: nothing trusted
+    assert _run(tmp_path, check=True) == ("unchanged", 20.0, 1)  # cached, and the check keeps it
+
+    _write_callee(pkg, "2.0", 1_000_000_100)  # the callee's text changes, the caller's file does not
+    # numba alone keeps the caller's stale code (its documented limitation, the reason for the check;
+    # should numba ever track callees, this line fails and the check may go)
+    assert _run(tmp_path, check=False) == ("-", 20.0, 1)
+    assert _run(tmp_path, check=True) == ("cleared", 30.0, 0)  # compiled against the new callee
+
+    _write_callee(pkg, "2.0", 1_000_000_200)  # touched (a checkout, a reinstall): same text
+    assert _run(tmp_path, check=True) == ("same text", 30.0, 1)  # the cache is kept
+
+
+def test_the_package_check_covers_the_kernels_and_is_current_after_import():
+    import stewart
+
+    sources = {p.relative_to(numba_sources._HERE).as_posix() for p in numba_sources.kernel_sources()}
+    for module in ("stewart/physics/hydraulic_kernel.py", "stewart/physics/hose_kernel.py",
+                   "stewart/sim/recorder.py", "controllers/afsmc_kernel.py", "stewart/sim/_fast_segment.py",
+                   "stewart/physics/hydraulics.py"):  # the recorder's kernel freezes its constants
+        assert module in sources, module
+    assert not any(m.startswith(("stewart/cli/", "stewart/scenario/")) for m in sources)  # edits there keep it
+    assert not any("__pycache__" in m for m in sources)  # generated segments carry their own digest
+    assert stewart.__version__ and numba_sources.ensure_fresh() == "unchanged"  # `import stewart` ran it
