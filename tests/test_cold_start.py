@@ -13,7 +13,7 @@ import types
 import numpy as np
 import pytest
 from conftest import scenario_path
-from test_fast_loop import NanAfter, _run, assert_same_series
+from test_fast_loop import ARRAYS, NanAfter, _run
 
 from stewart.core.errors import SimulationError
 from stewart.scenario.plan import prepare
@@ -47,9 +47,9 @@ def test_a_cold_segment_runs_the_reference_loop_with_the_same_results(plan, cold
     warm_result = _run(plan, controller, "fast")
     cold_result = _run(plan, controller, "auto")
     assert cold == ["fast", "reference"]
-    # the series of the two loops (tests/test_fast_loop.py's tolerance: equal to rounding, in
-    # practice bit for bit) ...
-    assert_same_series(cold_result, warm_result)
+    # the series of the two loops, bit for bit: one process, and the reference loop calls the same
+    # compiled hydraulics, recorder and controller kernels and MuJoCo as the compiled loop ...
+    assert_bit_equal(cold_result, warm_result)
     # ... and what the report says of them: the runner's metrics and verdict
     cold_outcome = run_prepared(plan, [controller])
     warm_outcome = run_prepared(plan, [controller], loop="fast")
@@ -60,15 +60,53 @@ def test_a_cold_segment_runs_the_reference_loop_with_the_same_results(plan, cold
     assert a["passed"] == b["passed"] and _close(a, b)
 
 
+def assert_bit_equal(a, b):
+    assert a.status == b.status and a.error == b.error and len(a.t) == len(b.t)
+    for key in ARRAYS:
+        x, y = getattr(a, key), getattr(b, key)
+        assert (x is None) == (y is None), key
+        if x is not None:
+            np.testing.assert_array_equal(x, y, err_msg=key)
+    assert a.estimates.keys() == b.estimates.keys()
+    for key in a.estimates:
+        np.testing.assert_array_equal(a.estimates[key], b.estimates[key], err_msg=key)
+
+
 def _close(a, b) -> bool:
-    """Metrics equal to 1e-9 relative (series equal to 1e-12: the metrics of equal series)."""
+    """Metrics of bit-equal series: equal (NaN where both are NaN)."""
     if isinstance(a, dict):
         return a.keys() == b.keys() and all(_close(a[k], b[k]) for k in a)
     if isinstance(a, (list, tuple)):
         return len(a) == len(b) and all(_close(x, y) for x, y in zip(a, b))
     if isinstance(a, float) and isinstance(b, float):
-        return a == b or abs(a - b) <= 1e-9 * max(abs(a), abs(b))
+        return a == b or (a != a and b != b)
     return a == b
+
+
+@pytest.mark.slow
+def test_a_really_cold_cache_runs_the_reference_loop_bit_for_bit(tmp_path):
+    # No stand-in: an empty numba cache (NUMBA_CACHE_DIR) in a fresh process.
+    env = {**__import__("os").environ, "NUMBA_CACHE_DIR": str(tmp_path), "STEWART_CACHE_DIR": str(tmp_path),
+           "STEWART_NO_WARMUP": "1"}
+    env.pop("STEWART_COLD_BUDGET_STEPS", None)
+    code = textwrap.dedent(f"""
+        import sys
+        sys.path.insert(0, {str(__import__("pathlib").Path(__file__).parent)!r})
+        from test_cold_start import assert_bit_equal
+        from test_fast_loop import _run
+        from stewart.scenario.plan import prepare
+        from stewart.scenario.schema import load_scenario
+        from stewart.sim import cold_start
+        plan = prepare(load_scenario({str(scenario_path("heave_sine"))!r}).with_overrides(duration_s=0.2), ["pid"])
+        cold = _run(plan, "pid", "auto")
+        steps = cold_start.reference_steps()
+        assert_bit_equal(_run(plan, "pid", "fast"), cold)
+        print(steps, len(cold.t))
+    """)
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr[-3000:]
+    steps, rows = map(int, out.stdout.split())
+    assert rows > 0 and steps >= rows  # the cold run took the reference loop, every row of it
 
 
 def test_the_budget_then_compiles(plan, cold, monkeypatch):
@@ -145,7 +183,7 @@ def test_a_failed_run_keeps_exactly_its_recorded_rows(plan, cold):
         for key in ("pos", "vel", "u", "spool", "p1", "p2", "force", "pose", "qpos", "qvel",
                     "closure_error", "supply_pressure", "return_pressure", "cavitation_volume"):
             assert getattr(result, key).shape[0] == 49 and np.isfinite(getattr(result, key)).all(), key
-    assert_same_series(partial["fast"], partial["auto"])
+    assert_bit_equal(partial["fast"], partial["auto"])
 
 
 def test_precompile_compute_leaves_the_controller_untouched(plan, monkeypatch):
@@ -194,16 +232,31 @@ def test_the_helper_compiles_what_the_reference_loop_calls(tmp_path):
 # ------------------------------------------------------------------ the console script's choices
 @pytest.fixture()
 def console(monkeypatch):
+    """The console script with a stand-in main() that reads its input as a command does (and so
+    asks for the helper, common.start_compile_helper); records what starts."""
     import stewart.cli as cli
+    from stewart.cli import common
     from stewart.scenario import warmup
 
     calls = []
-    monkeypatch.setattr(cli, "main", lambda argv: calls.append(("main", argv[0] if argv else None)) or 0)
+
+    def main(argv):
+        calls.append(("main", argv[0] if argv else None))
+        common.start_compile_helper()  # what _load / cmd_sweep do once the input is checked
+        return 0
+
+    monkeypatch.setattr(cli, "main", main)
+    _record_starts(monkeypatch, calls)
+    return cli, calls
+
+
+def _record_starts(monkeypatch, calls):
+    from stewart.scenario import warmup
+
     monkeypatch.setattr(cold_start, "start_helper", lambda: calls.append(("helper",)) or True)
     monkeypatch.setattr(cold_start, "stop_helper", lambda: calls.append(("stop",)))
     monkeypatch.setattr(warmup, "start_in_background", lambda: calls.append(("warmup",)) or False)
     monkeypatch.delenv("STEWART_WARMUP", raising=False)
-    return cli, calls
 
 
 def _tty(monkeypatch, stdout: bool, stderr: bool):
@@ -222,12 +275,45 @@ def test_commands_that_simulate_nothing_start_nothing(console, monkeypatch, argv
     assert ("helper",) not in calls and ("warmup",) not in calls
 
 
+@pytest.mark.parametrize("argv", [["--version"], ["docs", "safety"], ["scenarios"]])
+def test_the_real_commands_that_simulate_nothing_start_nothing(monkeypatch, capsys, argv):
+    import stewart.cli as cli
+
+    calls = []
+    _record_starts(monkeypatch, calls)
+    _tty(monkeypatch, True, True)
+    assert cli.console_main(argv) == 0
+    assert capsys.readouterr().out.strip()  # it did its work ...
+    assert ("helper",) not in calls and ("warmup",) not in calls  # ... and started nothing
+
+
+def test_bad_input_starts_no_warmup_and_a_bad_scenario_no_helper(monkeypatch, capsys, tmp_path):
+    import stewart.cli as cli
+
+    calls = []
+    _record_starts(monkeypatch, calls)
+    _tty(monkeypatch, True, True)
+    assert cli.console_main(["run", str(tmp_path / "no_such.toml")]) == cli.EXIT_BAD_INPUT
+    assert ("helper",) not in calls and ("warmup",) not in calls  # the scenario is read first
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "x"\nduration_s = "long"\n')
+    assert cli.console_main(["run", str(bad)]) == cli.EXIT_BAD_INPUT
+    assert ("helper",) not in calls and ("warmup",) not in calls
+    # a valid scenario with a bad option found after it is read: the helper had started, ends with
+    # the command, and no warm-up follows the error
+    (tmp_path / "file").write_text("")
+    code = cli.console_main(["run", "heave_sine", "--out", str(tmp_path / "file"), "--no-figures"])
+    assert code == cli.EXIT_BAD_INPUT
+    assert calls == [("stop",), ("stop",), ("helper",), ("stop",)]
+    assert "stewart: error:" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize("command", ["run", "compare", "sweep", "tune", "freqresp"])
 def test_a_simulating_command_at_a_terminal_starts_the_warmup(console, monkeypatch, command):
     cli, calls = console
     _tty(monkeypatch, True, True)
     cli.console_main([command, "heave_sine"])
-    assert calls == [("helper",), ("main", command), ("stop",), ("warmup",)]
+    assert calls == [("main", command), ("helper",), ("stop",), ("warmup",)]
 
 
 @pytest.mark.parametrize("stdout, stderr", [(False, True), (True, False), (False, False)])
@@ -236,7 +322,7 @@ def test_no_background_warmup_in_pipes_and_ci_unless_asked(console, monkeypatch,
     _tty(monkeypatch, stdout, stderr)
     cli.console_main(["run", "heave_sine"])
     assert ("warmup",) not in calls
-    assert calls[:3] == [("helper",), ("main", "run"), ("stop",)]  # the helper ends with the command
+    assert calls[:3] == [("main", "run"), ("helper",), ("stop",)]  # the helper ends with the command
     monkeypatch.setenv("STEWART_WARMUP", "1")
     cli.console_main(["run", "heave_sine"])
     assert calls[-1] == ("warmup",)
@@ -249,6 +335,15 @@ def test_no_warmup_after_bad_input_or_an_interrupt(console, monkeypatch):
         monkeypatch.setattr(cli, "main", lambda argv, code=code: code)
         assert cli.console_main(["run", "heave_sine"]) == code
     assert ("warmup",) not in calls
+
+
+def test_the_library_entry_point_starts_no_helper(monkeypatch):
+    from stewart.cli import common
+
+    calls = []
+    _record_starts(monkeypatch, calls)
+    common.start_compile_helper()  # main() called from Python (tests, notebooks): not asked for
+    assert calls == []
 
 
 def test_the_helper_is_not_started_when_turned_off_or_current(monkeypatch, tmp_path):

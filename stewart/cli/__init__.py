@@ -223,8 +223,9 @@ SIMULATING = ("run", "compare", "sweep", "tune", "freqresp")
 
 def console_main(argv=None) -> int:
     """The `stewart` console script (and `python -m stewart`): main(). A simulating command on a
-    cold numba cache first starts the helper that compiles the shared kernels beside it
-    (stewart.sim.cold_start; it ends with the command), and afterwards, when both stdout and
+    cold numba cache starts the helper that compiles the shared kernels beside it once its
+    scenario (or sweep) file is read and checked (common.start_compile_helper;
+    stewart.sim.cold_start; it ends with the command), and afterwards, when both stdout and
     stderr are a terminal (or STEWART_WARMUP=1 asks for it), the warm-up of every controller's
     compiled loop in the background (stewart.scenario.warmup). STEWART_NO_WARMUP=1 turns both
     off; `stewart docs safety` says what they write."""
@@ -232,11 +233,11 @@ def console_main(argv=None) -> int:
     simulating = bool(argv) and argv[0] in SIMULATING
     from stewart.sim import cold_start
 
-    if simulating:
-        cold_start.start_helper()
+    common._HELPER_WANTED[0] = simulating
     try:
         code = main(argv)
     finally:
+        common._HELPER_WANTED[0] = False
         cold_start.stop_helper()
     if simulating and code not in (EXIT_BAD_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_TERMINATED) \
             and _warmup_wanted():

@@ -32,6 +32,17 @@ class BadInput(Exception):
 
 _SIGNALS = guard.Signals()  # the command's (main() installs it)
 _KEPT = None  # describe() -> what an interrupted command has kept on the disk (None: nothing)
+_HELPER_WANTED = [False]  # set by the console script for a simulating command (console_main)
+
+
+def start_compile_helper() -> None:
+    """Once a simulating command's input is read and checked (a bad file starts nothing): the
+    process that compiles the shared kernels beside it on a cold numba cache
+    (stewart.sim.cold_start), when the console script asked for it (console_main)."""
+    if _HELPER_WANTED[0]:
+        from stewart.sim import cold_start
+
+        cold_start.start_helper()
 
 
 def keeping(describe) -> None:
@@ -135,7 +146,9 @@ def _load(args):
         from stewart.scenario.overrides import with_values
 
         scenario = with_values(scenario, values)
-    return scenario.with_overrides(duration_s=args.duration, seed=args.seed)
+    scenario = scenario.with_overrides(duration_s=args.duration, seed=args.seed)
+    start_compile_helper()
+    return scenario
 
 
 def _check_controller_name(name: str, option: str) -> None:

@@ -103,6 +103,7 @@ def cmd_sweep(args) -> int:
         raise BadInput("--dashboard serves the local cluster's dashboard; an existing cluster (--scheduler) has "
                        "its own: leave one out")
     spec = load_sweep(args.sweep)
+    common.start_compile_helper()
     if args.draws is not None:
         if args.draws < 1:
             raise BadInput(f"--draws must be >= 1, got {args.draws}")
