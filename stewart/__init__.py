@@ -23,12 +23,6 @@ import os as _os
 if "MUJOCO_GL" not in _os.environ and not _os.environ.get("DISPLAY"):
     _os.environ["MUJOCO_GL"] = "egl"
 
-# numba's cache=True misses a change in a callee's file: clear its cache of our kernels when their
-# sources changed (an upgrade in place, an edit), before any kernel is loaded; ~ms when unchanged.
-from stewart.sim.numba_sources import ensure_fresh as _ensure_fresh
-
-_ensure_fresh()
-
 from stewart.core.errors import (
     ConfigError,
     ReachabilityError,
@@ -37,7 +31,13 @@ from stewart.core.errors import (
     StewartError,
 )
 
+from stewart.sim.numba_sources import ensure_fresh as _ensure_fresh
+
 __version__ = "0.1.0"
+
+# numba's cache=True misses a change in a callee's file: clear its cache of our kernels when their
+# sources changed (an upgrade in place, an edit), before any kernel is loaded; ~1 ms when unchanged.
+_ensure_fresh()
 
 # public name -> module that defines it
 _LAZY = {

@@ -236,7 +236,6 @@ def console(monkeypatch):
     asks for the helper, common.start_compile_helper); records what starts."""
     import stewart.cli as cli
     from stewart.cli import common
-    from stewart.scenario import warmup
 
     calls = []
 
