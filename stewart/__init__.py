@@ -30,7 +30,6 @@ from stewart.core.errors import (
     SimulationError,
     StewartError,
 )
-
 from stewart.sim.numba_sources import ensure_fresh as _ensure_fresh
 
 __version__ = "0.1.0"
