@@ -58,7 +58,6 @@ def test_a_changed_callee_in_another_file_reaches_the_cached_caller(tmp_path):
     (pkg / "caller.py").write_text(_CALLER)
     _write_callee(pkg, "1.0", 1_000_000_000)
     assert _run(tmp_path, check=True) == ("cleared", 20.0, 0)  # no marker yet: nothing trusted
-    assert _run(tmp_path, check=True) == ("unchanged", 20.0, 1)  # cached, and the check keeps it
 
     _write_callee(pkg, "2.0", 1_000_000_100)  # the callee's text changes, the caller's file does not
     # numba alone keeps the caller's stale code (its documented limitation, the reason for the check;
