@@ -487,6 +487,19 @@ def test_missing_final_newline_is_refused(tmp_path):
     assert isinstance(parse_scenario(MINIMAL.rstrip("\n")), Scenario)
 
 
+def test_hydraulic_integration_choices_are_scenario_keys(tmp_path):
+    """The three integration choices of issue 16 are strings in [hydraulics]; a wrong one is
+    refused with the file, the key and the valid values."""
+    text = MINIMAL + '[hydraulics]\npressure_update = "end_volume"\ncavitation = "lost"\n'
+    s = load_scenario(write(tmp_path, text))
+    assert (s.hydraulics.pressure_update, s.hydraulics.cavitation) == ("end_volume", "lost")
+    assert s.nominal_hydraulics.pressure_update == "midpoint"
+    exc = error_of(MINIMAL + '[hydraulics]\nviscous_friction = "implicit"\n', tmp_path)
+    assert "viscous_friction" in str(exc) and "'joint_damping'" in str(exc)
+    exc = error_of(MINIMAL + "[hydraulics]\ncavitation = 1\n", tmp_path)
+    assert "cavitation" in str(exc) and "string" in str(exc)
+
+
 # ------------------------------------------------------------------------------------- docs
 def test_docs_list_every_key():
     from stewart.motion import TYPE_KEYS
@@ -515,7 +528,9 @@ def test_docs_hydraulic_defaults_match_the_code():
             assert any(_same_number(c, value) for c in cells), (name, value, cells)
 
 
-def _same_number(cell: str, value: float) -> bool:
+def _same_number(cell: str, value: float | str) -> bool:
+    if isinstance(value, str):  # an integration choice: its default, quoted
+        return cell == f'`"{value}"`'
     try:
         return math.isclose(float(cell.strip("` ")), value, rel_tol=1e-9)
     except ValueError:

@@ -1,9 +1,11 @@
 """Valve-controlled asymmetric cylinders, vectorised over legs (hydraulics.md sections 1 and 5).
 
-- the equations as plain numpy functions: stewart.physics.hydraulic_equations (re-exported here);
+- the equations as plain numpy functions: stewart.physics.hydraulic_equations, the numpy
+  production step stewart.physics.pressure_step, the hold point stewart.physics.hold_point (all
+  re-exported here);
 - the compiled step: stewart.physics.hydraulic_kernel;
 - here: `HydraulicLegs`, the production state of N legs advanced by one compiled call per
-  physics step, and the hold point (the v = 0 steady state that starts every run).
+  physics step.
 
 Conventions (docs/ARCHITECTURE.md): x [m] piston position from full retraction, v [m/s] > 0
 extending; p1 cap side, p2 rod side [Pa gauge]; spool in [-1, 1], u > 0 connects P->A and B->T.
@@ -17,15 +19,13 @@ import numpy as np
 
 from stewart.core.errors import ConfigError
 from stewart.physics import supply as supply_model
+from stewart.physics.hold_point import hold_point, hold_points
 from stewart.physics.hydraulic_equations import *  # noqa: F403 (the equations, re-exported)
 from stewart.physics.hydraulic_equations import (
     _ATM_PA,
     friction_force,
     port_flows,
-    pressure_jacobian,
-    pressure_rates,
     spool_zoh_matrices,
-    steady_pressures,
     stribeck_excess,
 )
 from stewart.physics.hydraulic_equations import __all__ as _equations
@@ -40,6 +40,7 @@ from stewart.physics.hydraulic_kernel import (  # the constants layout of the ke
     _B1,
     _B2,
     _BETA,
+    _BEXP,
     _C0,
     _CE,
     _CI,
@@ -53,6 +54,7 @@ from stewart.physics.hydraulic_kernel import (  # the constants layout of the ke
     _LAP,
     _LEAKON,
     _MAXP,
+    _MIDP,
     _NCONST,
     _NPOLY,
     _NPTS,
@@ -65,6 +67,7 @@ from stewart.physics.hydraulic_kernel import (  # the constants layout of the ke
     _PS,
     _PT,
     _QMAX,
+    _REFILL,
     _S,
     _SATON,
     _SLEW,
@@ -77,6 +80,7 @@ from stewart.physics.hydraulic_kernel import (  # the constants layout of the ke
     _VALVE,
     _VE,
     _VS,
+    _XBACK,
     AUX_CAV_CAP,
     AUX_CAV_ROD,
     AUX_PLAY,
@@ -87,24 +91,29 @@ from stewart.physics.hydraulic_kernel import (  # the constants layout of the ke
 )
 from stewart.physics.hydraulic_params import HydraulicParams
 from stewart.physics.oil import OilParams
+from stewart.physics.pressure_step import *  # noqa: F403 (the numpy step, re-exported)
+from stewart.physics.pressure_step import __all__ as _step
 from stewart.physics.supply import Supply, SupplyParams
 from stewart.physics.valve import ValveParams
 
 __all__ = ["CONST_RETURN_PRESSURE", "CONST_SUPPLY_PRESSURE", "HydraulicLegs", "hold_point", "hold_points",
-           *_equations]
+           *_equations, *_step]
 
 
 class HydraulicLegs:
     """State of `n_legs` identical hydraulic legs and their production integrator.
 
     state (n, 4): columns [p1 [Pa], p2 [Pa], spool [-], spool rate [1/s]].
-    aux (n, 4): [valve play output u_e [-], cavitation volume cap, rod [m^3], volume clipped at
-    the pressure ceiling (both chambers) [m^3]] (the volumes accumulate over the run).
+    aux (n, 4): [valve play output u_e [-], cavity volume cap, rod [m^3] (now; with
+    params.cavitation = "lost": accumulated over the run), volume clipped at the pressure ceiling
+    (both chambers, accumulated) [m^3]].
     Per physics step of fixed dt (set by `prepare(dt)` or the constructor):
         legs.advance_into(x, v, u_cmd, force_out)   # one compiled call, no allocation
-    x [m] piston positions, v [m/s] the already-updated velocities v_{n+1} (staggered
-    co-simulation), u_cmd [-] valve commands held over the step; force_out [N] receives the force
-    to apply during the next step: A1 p1 - A2 p2 - stribeck_excess(v).
+    x [m] piston positions x_{n+1}, v [m/s] the already-updated velocities v_{n+1} (staggered
+    co-simulation; the chamber volumes are taken at x - v dt/2, the step's midpoint when
+    x_{n+1} = x_n + dt v_{n+1} as in MuJoCo's semi-implicit Euler), u_cmd [-] valve commands held
+    over the step; force_out [N] receives the force to apply during the next step:
+    A1 p1 - A2 p2 - stribeck_excess(v) (- b v with params.viscous_friction = "explicit").
     All arrays must be float64, C-contiguous, shape (n,).
 
     Options (all None = the ideal valve, constant bulk modulus, ideal supply, bit for bit):
@@ -153,6 +162,9 @@ class HydraulicLegs:
         c[_FSC] = params.static_friction_n - params.coulomb_friction_n
         c[_VS] = params.stribeck_velocity_m_per_s
         c[_VE] = params.friction_regularization_velocity_m_per_s
+        c[_MIDP] = 1.0 if params.pressure_update == "midpoint" else 0.0
+        c[_REFILL] = 1.0 if params.cavitation == "refill" else 0.0
+        c[_BEXP] = params.viscous_friction_n_s_per_m if params.viscous_friction == "explicit" else 0.0
         if valve is not None:
             c[_VALVE] = 1.0
             c[_SLEWON] = 1.0 if math.isfinite(valve.spool_slew_rate_per_s) else 0.0
@@ -203,6 +215,7 @@ class HydraulicLegs:
         ad, bd = spool_zoh_matrices(self.params.spool_omega_rad_s, self.params.spool_damping_ratio, dt)
         c = self._c
         c[_DT] = dt
+        c[_XBACK] = 0.5 * dt if self.params.pressure_update == "midpoint" else 0.0
         c[_A11], c[_A12], c[_A21], c[_A22] = ad[0, 0], ad[0, 1], ad[1, 0], ad[1, 1]
         c[_B1], c[_B2] = bd
         self.dt = float(dt)
@@ -254,8 +267,9 @@ class HydraulicLegs:
 
     @property
     def cavitation_volume_m3(self) -> np.ndarray:
-        """Oil volume (n,) [m^3] the floor clip has created since the start (cap + rod): the
-        integral of the clipped compressibility flow, V/beta (p_floor - p_unclipped) per step."""
+        """Cavity volume (n,) [m^3] of the chambers at the pressure floor now (cap + rod): the
+        clipped compressibility volume V/E (p_floor - p_unclipped), given back as the chamber
+        refills. With params.cavitation = "lost" (before issue 16): accumulated, never given back."""
         return self.aux[:, AUX_CAV_CAP] + self.aux[:, AUX_CAV_ROD]
 
     # ---- stepping -----------------------------------------------------------------------------
@@ -296,6 +310,18 @@ class HydraulicLegs:
     def stribeck_excess(self, v) -> np.ndarray:
         """Friction minus viscous minus regularised Coulomb (n,) [N]."""
         return stribeck_excess(v, self.params)
+
+    @property
+    def explicit_viscous_friction_n_s_per_m(self) -> float:
+        """The viscous friction coefficient b [N s/m] the leg force carries (params.viscous_friction
+        = "explicit"); 0 when MuJoCo's slide-joint damping carries it ("joint_damping")."""
+        return float(self._c[_BEXP])
+
+    def applied_force(self, v) -> np.ndarray:
+        """The leg force (n,) [N] the kernel writes for velocity v [m/s]: A1 p1 - A2 p2 minus the
+        Stribeck excess, minus b v when the viscous friction is explicit."""
+        v = np.asarray(v, dtype=float)
+        return self.chamber_force() - self.stribeck_excess(v) - self.explicit_viscous_friction_n_s_per_m * v
 
     def valve_params(self) -> HydraulicParams:
         """Parameters with the current supply (and return) pressure (for the numpy functions)."""
@@ -344,86 +370,6 @@ class HydraulicLegs:
                 self.state[i] = (p1, p2, u0[i], 0.0)
         self.aux[:, AUX_PLAY] = u0
         return u0.copy()
-
-
-def hold_point(x: float, force: float, params: HydraulicParams, *, valve: ValveParams | None = None):
-    """(p1, p2, u0) [Pa, Pa, -]: v = 0 steady state with A1 p1 - A2 p2 = force [N] at position x [m].
-
-    Outer brentq on the spool bias u0 (the force is monotonic in u0), inner Newton for the
-    pressures. Without any leakage (Kl = Ci = Ce = 0) the null pressures are undetermined: u0 = 0
-    and p1 + p2 = ps + pT is chosen (MTS actuator.c uses the same level for zero force).
-    """
-    p = params
-    a1, a2 = p.cap_area_m2, p.rod_area_m2
-    ps, pt = p.supply_pressure_pa, p.tank_pressure_pa
-    if p.valve_null_leakage_m3_per_s_pa == 0 and p.internal_leakage_m3_per_s_pa == 0 \
-            and p.external_leakage_m3_per_s_pa == 0 and (valve is None or valve.lap_fraction >= 0):
-        p1 = (force + a2 * (ps + pt)) / (a1 + a2)
-        p2 = ps + pt - p1
-        if not (pt <= p1 <= ps and pt <= p2 <= ps):
-            raise ConfigError(f"force = {force!r} N cannot be held; valid: [{a1*pt - a2*ps}, {a1*ps - a2*pt}]")
-        return p1, p2, 0.0
-    cache = {}
-
-    def resid(u):
-        p1, p2 = steady_pressures(x, 0.0, u, p, p_init=cache.get("p"), valve=valve)
-        cache["p"] = (p1, p2)
-        return a1 * p1 - a2 * p2 - force
-
-    lo, hi = resid(-1.0), resid(1.0)
-    if not (lo <= 0.0 <= hi):
-        raise ConfigError(
-            f"force = {force!r} N cannot be held at x = {x} m; valid: [{lo + force:.6g}, {hi + force:.6g}] N")
-    cache.pop("p", None)
-    # imported here: only when hold_points' Newton fails (~0.4 s of import off the run path)
-    from scipy.optimize import brentq
-
-    u0 = brentq(resid, -1.0, 1.0, xtol=1e-16, rtol=4 * np.finfo(float).eps, maxiter=200)
-    p1, p2 = steady_pressures(x, 0.0, u0, p, valve=valve)
-    return p1, p2, float(u0)
-
-
-def hold_points(x, force, params: HydraulicParams, *, max_iter: int = 50,
-                valve: ValveParams | None = None):
-    """Vectorised `hold_point` for several legs: (p1, p2, u0) arrays, or None if Newton fails.
-
-    Newton on the 3 x n system dp1/dt = 0, dp2/dt = 0 (v = 0), A1 p1 - A2 p2 = force, with the
-    analytic pressure Jacobian and a central difference in u; ~1 ms for six legs instead of
-    ~100 ms of per-leg root finding. Converged when the steps fall below 1e-6 Pa and 1e-14.
-    """
-    x = np.asarray(x, dtype=float)
-    f = np.asarray(force, dtype=float)
-    p = params
-    a1, a2 = p.cap_area_m2, p.rod_area_m2
-    level = p.supply_pressure_pa + p.tank_pressure_pa
-    p1 = (f + a2 * level) / (a1 + a2)
-    p2 = level - p1
-    u = np.zeros_like(x)
-    du = 1e-7
-    for _ in range(max_iter):
-        r1, r2 = pressure_rates(p1, p2, x, 0.0, u, p, valve=valve)
-        r3 = a1 * p1 - a2 * p2 - f
-        j11, j12, j21, j22 = pressure_jacobian(p1, p2, x, u, p, valve=valve)
-        up1, up2 = pressure_rates(p1, p2, x, 0.0, u + du, p, valve=valve)
-        um1, um2 = pressure_rates(p1, p2, x, 0.0, u - du, p, valve=valve)
-        j13 = (up1 - um1) / (2 * du)
-        j23 = (up2 - um2) / (2 * du)
-        jac = np.empty((x.size, 3, 3))
-        jac[:, 0] = np.stack([j11, j12, j13], axis=-1)
-        jac[:, 1] = np.stack([j21, j22, j23], axis=-1)
-        jac[:, 2] = np.stack([np.full_like(x, a1), np.full_like(x, -a2), np.zeros_like(x)], axis=-1)
-        rhs = -np.stack([r1, r2, r3], axis=-1)[..., None]
-        try:
-            step = np.linalg.solve(jac, rhs)[..., 0]
-        except np.linalg.LinAlgError:
-            return None
-        p1, p2, u = p1 + step[:, 0], p2 + step[:, 1], u + step[:, 2]
-        if not np.all(np.isfinite(step)):
-            return None
-        if np.all(np.abs(step[:, :2]) < 1e-6) and np.all(np.abs(step[:, 2]) < 1e-14):
-            ok = (np.abs(u) <= 1.0) & (p1 >= p.min_pressure_pa) & (p2 >= p.min_pressure_pa)
-            return (p1, p2, u) if np.all(ok) else None
-    return None
 
 
 def measure_step_cost_us(n_legs: int = 6, n_calls: int = 200_000, repeats: int = 5) -> float:

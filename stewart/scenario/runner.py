@@ -19,7 +19,6 @@ from stewart.core.errors import SimulationError
 from stewart.output.metrics import judge_run
 from stewart.output.report import RunRecord, write_report
 from stewart.scenario.plan import RunPlan, prepare
-from stewart.sim.loop import simulate
 
 __all__ = [
     "Outcome",
@@ -83,36 +82,20 @@ def run_prepared(prepared: RunPlan, controllers: list[str], *, progress=None, sh
         params = prepared.controller_params(name)
         ctrl = prepared.controller(name, params)
         try:
-            result = simulate(
-                prepared.platform,
-                prepared.trajectory,
-                ctrl,
-                duration_s=scenario.duration_s,
-                hydraulics=scenario.hydraulics,
-                control_dt_s=prepared.control_dt_s,
-                disturbances=scenario.disturbances,
-                seed=scenario.seed,
-                references=prepared.references,
-                hold_forces_n=prepared.hold_forces_n,
-                progress=progress,
-                should_stop=should_stop,
-                control_latency_s=prepared.control_latency_s,
-                valve=scenario.valve,
-                oil=scenario.oil,
-                supply=scenario.supply,
-                cushion=scenario.cushion,
-                hose=scenario.hose,
-                oil_temperature=scenario.oil_temperature,
-                loop=loop,
-            )
+            result = prepared.simulate(ctrl, progress=progress, should_stop=should_stop, loop=loop)
         except SimulationError as exc:
             result = exc.partial
             outcome.failed = True
             outcome.error = outcome.error or f"{name}: {exc}"
             if result is None:
                 raise
+        cue = None
+        if prepared.cueing is not None:  # the motion felt against the vehicle's (docs/cueing.md)
+            from stewart.output.cueing_metrics import cueing_record
+
+            cue = cueing_record(prepared.cueing, result, prepared.trajectory)
         outcome.runs.append(RunRecord(name=run_name(name), controller=name, case=None, result=result,
-                                      params=dict(params), u_max=_output_limit(ctrl)))
+                                      params=dict(params), u_max=_output_limit(ctrl), cueing=cue))
     return judge(outcome)
 
 
