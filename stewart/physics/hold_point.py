@@ -44,7 +44,8 @@ def hold_point(x: float, force: float, params: HydraulicParams, *, valve: ValveP
         raise ConfigError(
             f"force = {force!r} N cannot be held at x = {x} m; valid: [{lo + force:.6g}, {hi + force:.6g}] N")
     cache.pop("p", None)
-    from scipy.optimize import brentq  # here: only when Newton fails (~0.4 s of import off the run path)
+    # imported here: only when hold_points' Newton fails (~0.4 s of import off the run path)
+    from scipy.optimize import brentq
 
     u0 = brentq(resid, -1.0, 1.0, xtol=1e-16, rtol=4 * np.finfo(float).eps, maxiter=200)
     p1, p2 = steady_pressures(x, 0.0, u0, p, valve=valve)
