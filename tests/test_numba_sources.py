@@ -77,6 +77,13 @@ def test_the_package_check_covers_the_kernels_and_is_current_after_import():
                    "stewart/sim/recorder.py", "controllers/afsmc_kernel.py", "stewart/sim/_fast_segment.py",
                    "stewart/physics/hydraulics.py"):  # the recorder's kernel freezes its constants
         assert module in sources, module
+    # every module that imports numba (a kernel's home), now and after any new one is added
+    import re
+
+    uses_numba = re.compile(rb"^\s*(from|import) numba\b", re.M)
+    for path in numba_sources._sources([numba_sources._HERE / "stewart", numba_sources._HERE / "controllers"]):
+        if uses_numba.search(path.read_bytes()):
+            assert path.relative_to(numba_sources._HERE).as_posix() in sources, f"{path}: add its package to _ROOTS"
     assert not any(m.startswith(("stewart/cli/", "stewart/scenario/")) for m in sources)  # edits there keep it
     assert not any("__pycache__" in m for m in sources)  # generated segments carry their own digest
     assert stewart.__version__ and numba_sources.ensure_fresh() == "unchanged"  # `import stewart` ran it

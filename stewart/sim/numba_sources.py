@@ -12,10 +12,11 @@ NUMBA_CACHE_DIR, else the in-tree __pycache__, else the user-wide cache), so tha
 against the sources as they are; the generated segments of the compiled loop
 (stewart.sim.fast_loop, named by a digest of the main sources they compile in) likewise.
 
-The modules a kernel may use: the kernels live in stewart.sim, stewart.physics and controllers,
+The modules a kernel may use: the kernels live in stewart.sim, stewart.cueing, stewart.physics
+and controllers (tests/test_numba_sources.py checks that every module importing numba is covered),
 and the layer contract (pyproject.toml) lets those import only stewart.sim and the layers below it
-and controllers; so every .py file of stewart/core, physics, motion, sim and controllers/ (~75;
-stewart.assets holds data;
+and controllers; so every .py file of stewart/core, physics, motion, cueing, sim and controllers/
+(~95; stewart.assets holds data;
 callees and the global constants numba freezes into a kernel alike). An edit of the CLI, the
 scenario, output or sweep layers keeps the cache.
 
@@ -35,7 +36,7 @@ import pathlib
 
 __all__ = ["ensure_fresh", "kernel_sources"]
 
-_ROOTS = ("stewart/core", "stewart/physics", "stewart/motion", "stewart/sim", "controllers")
+_ROOTS = ("stewart/core", "stewart/physics", "stewart/motion", "stewart/cueing", "stewart/sim", "controllers")
 _HERE = pathlib.Path(__file__).resolve().parents[2]  # the folder holding stewart/ and controllers/
 
 
