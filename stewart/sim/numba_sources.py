@@ -21,8 +21,9 @@ callees and the global constants numba freezes into a kernel alike). An edit of 
 scenario, output or sweep layers keeps the cache.
 
 Cost on the run path: the marker also keeps every file's size and time stamp; while they are
-unchanged (every run after the first) the check is a stat of each file (~1-2 ms on the shared
-2-core VM); otherwise it reads them (~4 ms) and deletes only when their text changed. Not
+unchanged (every run after the first) the check is a stat of each file (median 1.2 ms for ~75
+files at load 4, 3.8 ms for 96 files at load 6.5, on the shared 2-core VM); otherwise it reads
+them (3.5-16 ms) and deletes only when their text changed. Not
 covered: another version of the sources running at the same time from the same install (it may
 write its old cache again).
 """
