@@ -36,7 +36,7 @@ __version__ = "0.1.0"
 
 # numba's cache=True misses a change in a callee's file: clear its cache of our kernels when their
 # sources changed (an upgrade in place, an edit), before any kernel is loaded; ~1 ms when unchanged.
-_ensure_fresh()
+_NUMBA_CACHE = _ensure_fresh()  # what the check found ("unchanged", "same text", "cleared", "unchecked")
 
 # public name -> module that defines it
 _LAZY = {

@@ -9,6 +9,8 @@ import subprocess
 import sys
 import textwrap
 
+import pytest
+
 from stewart.sim import numba_sources
 
 _CALLER = """
@@ -87,3 +89,53 @@ def test_the_package_check_covers_the_kernels_and_is_current_after_import():
     assert not any(m.startswith(("stewart/cli/", "stewart/scenario/")) for m in sources)  # edits there keep it
     assert not any("__pycache__" in m for m in sources)  # generated segments carry their own digest
     assert stewart.__version__ and numba_sources.ensure_fresh() == "unchanged"  # `import stewart` ran it
+
+
+_LEGS = """
+import numpy as np
+from stewart.physics.hose import HoseParams
+from stewart.physics.hose_kernel import _advance_hose_from_joints
+from stewart.physics.hose_legs import HoseLegs
+from stewart.physics.hydraulic_params import HydraulicParams
+import stewart
+legs = HoseLegs(HydraulicParams(), 6, dt=5e-4, hose=HoseParams())
+qpos, qvel, index = np.zeros(12), np.zeros(12), np.arange(6)
+qvel[:6] = 0.05  # the rods move
+u, force = np.full(6, 0.2), np.zeros(6)
+for _ in range(20):
+    legs.advance_from_joints(qpos, qvel, index, index, u, force)
+hits = sum(_advance_hose_from_joints.stats.cache_hits.values())
+print(stewart._NUMBA_CACHE.replace(" ", "_"), repr(float(force.sum())), hits)
+"""
+
+
+@pytest.mark.slow
+def test_an_edited_kernel_module_of_the_package_reaches_its_cached_callers(tmp_path):
+    # The case seen: the hose kernel (hose_kernel.py) calls hydraulic_kernel.py's compiled valve
+    # flow `_sq`; after an edit of hydraulic_kernel.py numba alone loaded the old hose kernel
+    # (checked by hand with the check turned off: the same force, a cache hit). A copy of the package.
+    import shutil
+
+    for root in ("stewart", "controllers"):
+        shutil.copytree(numba_sources._HERE / root, tmp_path / root, ignore=shutil.ignore_patterns("__pycache__"))
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    env["PYTHONPATH"] = str(tmp_path)
+
+    def run(**extra):
+        out = subprocess.run([sys.executable, "-c", _LEGS], env={**env, **extra}, cwd=tmp_path,
+                             capture_output=True, text=True)
+        assert out.returncode == 0, out.stderr[-2000:]
+        found, total, hits = out.stdout.split()[-3:]
+        return found, float(total), int(hits)
+
+    found, before, hits = run()
+    assert (found, hits) == ("cleared", 0)  # no marker yet
+    assert run() == ("unchanged", before, 1)  # loaded from the copy's cache
+    kernel = tmp_path / "stewart" / "physics" / "hydraulic_kernel.py"
+    text, old = kernel.read_text(), "    return d / math.sqrt(math.sqrt(d * d + pcr2))\n"
+    assert text.count(old) == 1
+    kernel.write_text(text.replace(old, "    return 0.5 * d / math.sqrt(math.sqrt(d * d + pcr2))\n"))  # half the flow
+    found, after, hits = run()
+    assert (found, hits) == ("cleared", 0) and after != before  # the cached hose kernel dropped, compiled anew ...
+    fresh = tmp_path / "empty_cache"
+    assert run(NUMBA_CACHE_DIR=str(fresh)) == ("cleared", after, 0)  # ... as an empty cache compiles it, bit for bit
