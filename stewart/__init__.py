@@ -30,8 +30,13 @@ from stewart.core.errors import (
     SimulationError,
     StewartError,
 )
+from stewart.sim.numba_sources import ensure_fresh as _ensure_fresh
 
 __version__ = "0.1.0"
+
+# numba's cache=True misses a change in a callee's file: clear its cache of our kernels when their
+# sources changed (an upgrade in place, an edit), before any kernel is loaded; ~1 ms when unchanged.
+_NUMBA_CACHE = _ensure_fresh()  # what the check found ("unchanged", "same text", "cleared", "unchecked")
 
 # public name -> module that defines it
 _LAZY = {

@@ -64,12 +64,14 @@ def judge(outcome: Outcome) -> Outcome:
     return outcome
 
 
-def run_prepared(prepared: RunPlan, controllers: list[str], *, progress=None, should_stop=None) -> Outcome:
+def run_prepared(prepared: RunPlan, controllers: list[str], *, progress=None, should_stop=None,
+                 loop: str = "auto") -> Outcome:
     """Simulate the scenario under each controller; a failed simulation keeps its partial data.
     Every run uses the plan's model, leg references and hold forces (computed once).
 
     should_stop: checked once per control step (and between runs); when it returns True the
-    current run ends with status "interrupted" and no further run starts."""
+    current run ends with status "interrupted" and no further run starts. loop: as
+    stewart.sim.loop.simulate's (the same series either way; "fast" compiles a cold loop now)."""
     scenario = prepared.scenario
     outcome = Outcome(prepared=prepared)
     if scenario.kind == "single_channel":
@@ -80,7 +82,7 @@ def run_prepared(prepared: RunPlan, controllers: list[str], *, progress=None, sh
         params = prepared.controller_params(name)
         ctrl = prepared.controller(name, params)
         try:
-            result = prepared.simulate(ctrl, progress=progress, should_stop=should_stop)
+            result = prepared.simulate(ctrl, progress=progress, should_stop=should_stop, loop=loop)
         except SimulationError as exc:
             result = exc.partial
             outcome.failed = True
