@@ -103,14 +103,15 @@ class RunPlan:
 
 
     def simulate(self, controller, *, duration_s: float | None = None, disturbances=None, progress=None,
-                 should_stop=None):
+                 should_stop=None, loop: str = "auto"):
         """One run of `controller` on this plan's TRUE plant: the one place a plan becomes a
         stewart.sim.loop.simulate call, so that every command (run, compare, sweep, tune, freqresp,
         qualify, omct, the stability battery) simulates the same plant: the scenario's hydraulics
         and every plant model ([valve] [oil] [supply] [cushion] [hose] [oil_temperature]), the control
         latency, the disturbances and seed, the plan's references and hold forces.
 
-        duration_s [s]: the scenario's when None; disturbances: the scenario's when None."""
+        duration_s [s]: the scenario's when None; disturbances: the scenario's when None; loop:
+        simulate's ("auto", "fast", "reference")."""
         sc = self.scenario
         return simulate(
             self.platform, self.trajectory, controller,
@@ -120,7 +121,7 @@ class RunPlan:
             references=self.references, hold_forces_n=self.hold_forces_n,
             progress=progress, should_stop=should_stop, control_latency_s=self.control_latency_s,
             valve=sc.valve, oil=sc.oil, supply=sc.supply, cushion=sc.cushion, hose=sc.hose,
-            oil_temperature=sc.oil_temperature)
+            oil_temperature=sc.oil_temperature, loop=loop)
 
 
 def _platform_kwargs(scenario: Scenario) -> dict:
