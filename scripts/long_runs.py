@@ -28,6 +28,7 @@ CASES = {
     "lane_120_1ms": ("cueing_lane_change", {"duration_s": 120.0, "control_dt_s": 1e-3}),
     "braking_1ms": ("cueing_braking", {"control_dt_s": 1e-3}),
     "takeoff_1ms": ("cueing_takeoff", {"control_dt_s": 1e-3}),
+    "mpc_random_1": ("cueing_lane_change_mpc", {"cueing.input": {"manoeuvre": "random", "seed": 1}, "duration_s": 35.0}),
 }
 
 
