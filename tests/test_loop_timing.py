@@ -200,3 +200,24 @@ def test_scenario_latency_checks(tmp_path):
     with pytest.raises(ScenarioError, match="kind"):
         parse_scenario('kind = "single_channel"\nduration_s = 1.0\ncontrol_latency_s = 0\n'
                        '[expectations]\nleg_rms_error_max_m = 1e-3\n')
+
+
+def test_latency_raises_the_feedforward_controllers_error():
+    """With the derived nominal lag (issue 17) the controllers' feedforward neither leads nor lags,
+    so a control latency can only add error: six_dof_sine, 3 s, the rig's sensors (the same noise in
+    both runs: one seed), worst-leg RMS after 1 s at 0 and 5 ms. Measured: AFSMC 0.454 -> 0.544 mm
+    (+20 %), PFF 1.10 -> 1.85 mm (+68 %); required +10 % each (half AFSMC's rise; a latency not
+    applied gives equal errors). On this short run the former 120 1/s lag still rises (+13 %); on
+    the full 10 s run it fell with latency (docs/sensors.md, the full table)."""
+    from stewart.scenario.overrides import with_values
+
+    errors = {}
+    for latency in (0.0, 5e-3):
+        s = with_values(load_scenario(scenario_path("six_dof_sine")),
+                        {"control_latency_s": latency, "duration_s": 3.0})
+        for rec in run_prepared(prepare(s, ["afsmc", "pff"]), ["afsmc", "pff"]).runs:
+            r = rec.result
+            w = r.t >= 1.0
+            errors[rec.controller, latency] = float(np.sqrt(np.mean((r.ref[w] - r.pos[w]) ** 2, axis=0)).max())
+    for name in ("afsmc", "pff"):
+        assert errors[name, 5e-3] > 1.10 * errors[name, 0.0], (name, errors)
