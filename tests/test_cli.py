@@ -222,6 +222,29 @@ def test_simulation_error_without_data_exits_3(tmp_path, capsys, monkeypatch):
     assert code == 3 and "non-finite state" in err and "Traceback" not in err
 
 
+def test_prewarmed_figure_workers_end_with_the_command(tmp_path, capsys, monkeypatch):
+    """`run` forks a figure worker before it simulates; whether the report takes it (figures
+    written) or the run fails first (exit 3), no worker outlives the command by more than its
+    import (the command does not wait for it)."""
+    import multiprocessing
+
+    from stewart.output import figure_writer
+
+    def ended():
+        for child in multiprocessing.active_children():
+            child.join(timeout=30.0)
+        return not multiprocessing.active_children() and figure_writer._PREWARMED == []
+
+    code, _, err = run_cli(capsys, "run", scenario_file(tmp_path), "--out", tmp_path / "o")  # the real run
+    assert code == 0, err
+    assert json.loads((tmp_path / "o" / "report.json").read_text())["files"]["figures"] == {
+        "pid": ["figures/pid__overview.png"]}
+    assert ended()
+    _fake_runner(monkeypatch, fail_with=SimulationError("non-finite state at t = 0 s", partial=None))
+    code, _, err = run_cli(capsys, "run", scenario_file(tmp_path), "--out", tmp_path / "p")
+    assert code == 3 and ended()
+
+
 def test_prepare_errors_exit_2(tmp_path, capsys, monkeypatch):
     _fake_runner(monkeypatch)
     from stewart.scenario import runner

@@ -247,6 +247,46 @@ def test_figures_in_workers_equal_in_process_and_report_progress(tmp_path):
             assert (tmp_path / "a" / rel).stat().st_size > 5000
 
 
+def test_prewarmed_workers_render_the_same_pages_and_end(tmp_path, monkeypatch):
+    """`stewart run` forks its figure workers before it simulates (matplotlib imported meanwhile):
+    they are taken by the next Figures and render byte for byte the pages a worker forked at write
+    time renders; workers not taken end when released; runs above the payload limit are rendered by
+    workers forked as before (the prewarmed ones released)."""
+    from stewart.output import figure_writer as fw
+
+    runs = [RunRecord("afsmc", "afsmc", _platform_result(1, n=150)),
+            RunRecord("pid", "pid", dataclasses.replace(_platform_result(2, n=150), estimates={}))]
+    kw = dict(band_m=1e-3, t_start=0.5)
+    for sub in "abc":
+        (tmp_path / sub).mkdir()
+    forked = fw.write_figures(tmp_path / "a", runs, workers=2, **kw)
+
+    fw.prewarm(workers=2)
+    warm = list(fw._PREWARMED)
+    assert len(warm) == 2 and all(proc.is_alive() for proc, _ in warm)
+    pages = fw.Figures(tmp_path / "b", runs, workers=2, **kw)
+    assert fw._PREWARMED == [] and {id(p) for p, _ in pages._children} == {id(p) for p, _ in warm}
+    assert pages.wait() == forked
+    for rels in forked.values():
+        for rel in rels:
+            assert (tmp_path / "b" / rel).read_bytes() == (tmp_path / "a" / rel).read_bytes()
+
+    fw.prewarm(workers=1)
+    (proc, _), = fw._PREWARMED
+    fw.release_prewarmed()
+    proc.join(timeout=30.0)  # it ends by itself once its import is done
+    assert fw._PREWARMED == [] and not proc.is_alive() and proc.exitcode == 0
+
+    fw.prewarm(workers=1)
+    (proc, _), = fw._PREWARMED
+    monkeypatch.setattr(fw, "PREWARMED_PAYLOAD_LIMIT_BYTES", 1000)
+    pages = fw.Figures(tmp_path / "c", runs, workers=1, **kw)
+    assert all(p is not proc for p, _ in pages._children) and fw._PREWARMED == []
+    assert pages.wait() == forked
+    proc.join(timeout=30.0)
+    assert not proc.is_alive()
+
+
 @pytest.mark.parametrize("workers", [0, 2])
 def test_figures_stop_promptly_and_keep_what_is_written(tmp_path, monkeypatch, workers):
     monkeypatch.setattr("stewart.output.figure_writer.default_workers", lambda: workers)

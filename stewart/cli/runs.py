@@ -25,6 +25,16 @@ from stewart.scenario import guard
 
 
 def _run_and_report(args, scenario, names: list[str]) -> int:
+    try:
+        return _simulate_and_write(args, scenario, names)
+    finally:  # prewarmed figure workers the report did not take (a failed run, an error) end
+        if not args.no_figures:
+            from stewart.output import figure_writer
+
+            figure_writer.release_prewarmed()
+
+
+def _simulate_and_write(args, scenario, names: list[str]) -> int:
     from stewart.core.errors import SimulationError
     from stewart.scenario import runner
     from stewart.scenario.schema import check_memory
@@ -38,6 +48,10 @@ def _run_and_report(args, scenario, names: list[str]) -> int:
                   "go ahead, the video will not be rendered", file=sys.stderr)
     check_memory(scenario, len(names), option="--duration" if args.duration is not None else None)
     out = _out_dir(args, scenario.name)  # before anything runs: a bad folder costs no simulation
+    if not args.no_figures and len(names) == 1:  # its figure worker imports matplotlib meanwhile
+        from stewart.output import figure_writer
+
+        figure_writer.prewarm(workers=1)
     with guard.MujocoLog() as mjlog:
         # Every check (model, control period, reachability, hold point, payload changes, each
         # controller) before any run.

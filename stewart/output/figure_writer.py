@@ -11,6 +11,13 @@ complete or absent. `Figures.wait(progress, should_stop)` reports every page wri
 should_stop() turns true it ends the children (within ~0.1 s) and returns the pages already
 written. Where forking is not available the pages are rendered in this process, one at a time,
 with should_stop checked between pages (a page takes ~0.2-0.5 s).
+
+Importing matplotlib costs a child ~0.7-1 s, more than rendering an overview page; `prewarm()`
+(called by `stewart run` before it simulates) forks the workers at once, so that they import
+matplotlib and load its fonts on the other core while the run simulates, then wait for their
+pages. They receive the runs through their pipe (pickled), so `Figures` takes them only up to
+PREWARMED_PAYLOAD_LIMIT_BYTES of recorded arrays and otherwise forks as above; prewarmed workers
+not taken end at `release_prewarmed()` or with this process.
 """
 
 from __future__ import annotations
@@ -22,16 +29,25 @@ import traceback
 from multiprocessing.connection import wait as wait_for
 from pathlib import Path
 
+import numpy as np
+
 from stewart.output.figures import comparison_detail_figures, run_detail_figures
 from stewart.output.overview import comparison_page, run_page
 
-__all__ = ["FIGURES_DIR", "Figures", "figure_jobs", "write_figures"]
+__all__ = ["FIGURES_DIR", "Figures", "figure_jobs", "prewarm", "release_prewarmed", "write_figures"]
 
 FIGURES_DIR = "figures"
 # PNG at 90 dpi; zlib level 1: the encoder took ~30 % of a page's time at the default level 6, for
 # files ~1.3x smaller.
 _SAVE = {"dpi": 90, "format": "png", "pil_kwargs": {"compress_level": 1}}
 _POLL_S = 0.1  # [s] how often the parent looks at should_stop while children render
+# [bytes] of recorded arrays above which a prewarmed worker is not given the runs: pickling them
+# then costs more than the import it saves (measured: a 10 s run, 37 MB, figures 0.5 s sooner; a
+# 40 s run, 150 MB, 1 s later, where a worker forked at write time renders while the parent writes
+# timeseries.npz; a 4-run compare, 150 MB to each of two workers, 1.5 s later), and the child would
+# hold a copy.
+PREWARMED_PAYLOAD_LIMIT_BYTES = 64 * 2**20
+_PREWARMED: list = []  # [(process, duplex connection)] started by prewarm(), waiting for their pages
 
 
 def _safe(name: str) -> str:
@@ -90,6 +106,92 @@ def _child(conn, folder, runs, jobs, band_m, t_start) -> None:
         conn.close()
 
 
+def _warm_child(conn) -> None:
+    """A prewarmed worker: matplotlib imported and one tiny page rendered (Agg, fonts, the PNG
+    encoder loaded), then its share of the pages as `_child`, or nothing when told None / at EOF."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # Ended while importing (the run failed, the process exits): unwind, so that matplotlib's
+    # font-cache lock file, if it is writing one, is removed.
+    signal.signal(signal.SIGTERM, _exit_now)
+    try:
+        import io
+
+        from matplotlib.figure import Figure
+
+        fig = Figure(figsize=(1.0, 1.0))
+        ax = fig.add_subplot()
+        ax.plot([0.0, 1.0], [0.0, 1.0])
+        ax.set_title("0")
+        fig.savefig(io.BytesIO(), **_SAVE)
+    except Exception:  # a failure here shows again, reported, when the page renders
+        pass
+    try:
+        job = conn.recv()
+    except (EOFError, OSError):
+        return
+    if job is None:
+        conn.close()
+        return
+    _child(conn, *job)
+
+
+def _exit_now(signum, frame) -> None:
+    raise SystemExit(0)
+
+
+def prewarm(workers: int = 1) -> None:
+    """Fork `workers` figure workers now (where fork exists), to import matplotlib while the caller
+    simulates; the next `Figures` takes them. Nothing if some are already waiting."""
+    ctx = _fork_context()
+    if ctx is None or _PREWARMED:
+        return
+    for _ in range(max(0, min(workers, default_workers()))):
+        parent_end, child_end = ctx.Pipe(duplex=True)
+        proc = ctx.Process(target=_warm_child, args=(child_end,), daemon=True)
+        proc.start()
+        child_end.close()
+        _PREWARMED.append((proc, parent_end))
+
+
+def release_prewarmed() -> None:
+    """Tell the prewarmed workers no `Figures` took to end (each does once its import is done;
+    the caller does not wait; at exit multiprocessing ends the daemonic ones still importing)."""
+    while _PREWARMED:
+        _, conn = _PREWARMED.pop()
+        try:
+            conn.send(None)
+        except OSError:
+            pass
+        conn.close()
+
+
+def _payload_bytes(runs) -> int:
+    """[bytes] of the arrays the runs' results hold (what a prewarmed worker would be sent)."""
+    total = 0
+    for rec in runs:
+        for value in vars(rec.result).values():
+            if isinstance(value, np.ndarray):
+                total += value.nbytes
+            elif isinstance(value, dict):
+                total += sum(v.nbytes for v in value.values() if isinstance(v, np.ndarray))
+    return total
+
+
+def _take_prewarmed(n: int, runs) -> list:
+    """Up to n prewarmed workers for these runs ([] when none waits or the runs are too large);
+    the others are released."""
+    taken = []
+    if _PREWARMED and _payload_bytes(runs) <= PREWARMED_PAYLOAD_LIMIT_BYTES:
+        while _PREWARMED and len(taken) < n:
+            proc, conn = _PREWARMED.pop()
+            if proc.is_alive():
+                taken.append((proc, conn))
+            else:
+                conn.close()
+    release_prewarmed()
+    return taken
+
+
 def _fork_context():
     try:
         return multiprocessing.get_context("fork")
@@ -124,7 +226,16 @@ class Figures:
         if ctx is None:
             return
         shares = [list(enumerate(self.jobs))[w::workers] for w in range(min(workers, len(self.jobs)))]
+        warm = _take_prewarmed(len(shares), self.runs)
         for share in shares:
+            if warm:  # matplotlib already imported there
+                proc, conn = warm.pop()
+                try:
+                    conn.send((self.folder, self.runs, share, band_m, t_start))
+                    self._children.append((proc, conn))
+                    continue
+                except (OSError, ValueError):  # it ended meanwhile: fork one as below
+                    conn.close()
             parent_end, child_end = ctx.Pipe(duplex=False)
             proc = ctx.Process(target=_child, args=(child_end, self.folder, self.runs, share, band_m, t_start),
                                daemon=True)
