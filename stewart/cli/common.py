@@ -254,3 +254,31 @@ def _sweep_dir(name: str) -> Path:
     from stewart.output.report import default_run_dir
 
     return default_run_dir(f"sweep-{name}", root="runs")
+
+
+def written_elsewhere(what: str, out: Path, folder: Path, reason: str) -> int:
+    """The one line when `what` went to the fallback `folder` instead of `out`; exit code 6."""
+    print(f"stewart: error: {what} could not be written to {out} ({reason}); it was written to {folder} instead",
+          file=sys.stderr)
+    return EXIT_OUTPUT
+
+
+def write_study(args, out: Path, mjlog, result, writer, summary) -> tuple[Path, int | None]:
+    """A study's folder (freqresp, qualify, omct) through the one fallback rule
+    (stewart.output.folders.with_fallback: figures and --overwrite only at `out`), MuJoCo's log into
+    it, then its summary (unless --quiet) and the report line; (folder written, the exit code
+    when the results went elsewhere, else None)."""
+    from stewart.output.folders import with_fallback
+
+    def attempt(folder: Path, fallback: bool) -> Path:
+        return writer(result, folder, overwrite=args.overwrite and not fallback,
+                      figures=not args.no_figures and not fallback)
+
+    written, reason = with_fallback(out, attempt)
+    mjlog.save(written)
+    if reason is not None:
+        return written, written_elsewhere("the results", out, written, reason)
+    if not args.quiet:
+        print("\n".join(summary(result)))
+    print(f"report: {written / 'report.md'}")
+    return written, None

@@ -11,13 +11,11 @@ figures are written with status "interrupted" (and the message says so).
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 
 from stewart.cli import common
 from stewart.cli.common import (
     EXIT_FAILED,
     EXIT_OK,
-    EXIT_OUTPUT,
     BadInput,
     _check_controller_name,
     _load,
@@ -25,18 +23,13 @@ from stewart.cli.common import (
     _out_dir,
     _params_option,
     printable,
+    write_study,
 )
 
 
 def _estimate_line(what: str, n_runs: int, simulated_s: float, memory_bytes: float, estimate_s: float) -> str:
     return (f"{what}: {n_runs} runs, {simulated_s:.0f} s simulated, about {memory_bytes / 2**20:.0f} MiB at most, "
             f"about {max(1.0, estimate_s):.0f} s on one quiet core (longer on a loaded machine)")
-
-
-def _written_elsewhere(what: str, out: Path, folder: Path, reason: str) -> int:
-    print(f"stewart: error: {what} could not be written to {out} ({reason}); it was written to {folder} instead",
-          file=sys.stderr)
-    return EXIT_OUTPUT
 
 
 # -------------------------------------------------------------------------------------- qualify
@@ -80,7 +73,7 @@ def _summary(result: dict) -> list[str]:
 
 
 def cmd_qualify(args) -> int:
-    from stewart.output.folders import QUALIFY, with_fallback
+    from stewart.output.folders import QUALIFY
     from stewart.scenario import guard
     from stewart.scenario.freqresp import DOFS
     from stewart.scenario.qualify import plan_battery, run_battery, write_qualify
@@ -110,17 +103,9 @@ def cmd_qualify(args) -> int:
         bar.close()
         common._SIGNALS.phase = "write"  # a signal waits until the results are written
 
-    def attempt(folder: Path, fallback: bool) -> Path:
-        return write_qualify(result, folder, overwrite=args.overwrite and not fallback,
-                             figures=not args.no_figures and not fallback)
-
-    written, reason = with_fallback(out, attempt)
-    mjlog.save(written)
-    if reason is not None:
-        return _written_elsewhere("the results", out, written, reason)
-    if not args.quiet:
-        print("\n".join(_summary(result)))
-    print(f"report: {written / 'report.md'}")
+    written, code = write_study(args, out, mjlog, result, write_qualify, _summary)
+    if code is not None:
+        return code
     if result["status"] == "interrupted" or common._SIGNALS.received is not None:
         runs = result["runs"]
         print(f"stewart: interrupted; the figures of the {runs['done']} of {runs['planned']} runs finished are in "
@@ -161,7 +146,7 @@ def _omct_summary(result: dict) -> list[str]:
 
 
 def cmd_omct(args) -> int:
-    from stewart.output.folders import OMCT, with_fallback
+    from stewart.output.folders import OMCT
     from stewart.scenario import guard
     from stewart.scenario.omct import TESTS, plan_omct, run_omct, write_omct
 
@@ -189,17 +174,9 @@ def cmd_omct(args) -> int:
         bar.close()
         common._SIGNALS.phase = "write"
 
-    def attempt(folder: Path, fallback: bool) -> Path:
-        return write_omct(result, folder, overwrite=args.overwrite and not fallback,
-                          figures=not args.no_figures and not fallback)
-
-    written, reason = with_fallback(out, attempt)
-    mjlog.save(written)
-    if reason is not None:
-        return _written_elsewhere("the results", out, written, reason)
-    if not args.quiet:
-        print("\n".join(_omct_summary(result)))
-    print(f"report: {written / 'report.md'}")
+    written, code = write_study(args, out, mjlog, result, write_omct, _omct_summary)
+    if code is not None:
+        return code
     if result["status"] == "interrupted" or common._SIGNALS.received is not None:
         runs = result["runs"]
         print(f"stewart: interrupted; the responses of the {runs['done']} of {runs['planned']} runs finished are in "

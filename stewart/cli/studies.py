@@ -25,6 +25,8 @@ from stewart.cli.common import (
     _params_option,
     _sweep_dir,
     printable,
+    write_study,
+    written_elsewhere,
 )
 from stewart.cli.plant_tuning import add_plant_tuning_options
 
@@ -89,12 +91,6 @@ def add_freqresp_parser(sub) -> None:
     f.set_defaults(func=cmd_freqresp, duration=None, seed=None)
 
 
-def _written_elsewhere(what: str, out: Path, folder: Path, reason: str) -> int:
-    print(f"stewart: error: {what} could not be written to {out} ({reason}); it was written to {folder} instead",
-          file=sys.stderr)
-    return EXIT_OUTPUT
-
-
 # ---------------------------------------------------------------------------------------- sweep
 def cmd_sweep(args) -> int:
     from stewart.sweep.execute import SweepState, SweepWriteError, run_sweep
@@ -139,7 +135,7 @@ def cmd_sweep(args) -> int:
           f"{c.get('invalid', 0)} invalid")
     if result.summary_fallback is not None:
         folder, reason = result.summary_fallback
-        return _written_elsewhere("the summary", out, folder, reason)
+        return written_elsewhere("the summary", out, folder, reason)
     print(f"report: {out / 'report.md'}")
     if common._SIGNALS.received is not None:
         print(f"stewart: interrupted at the end; the sweep and its summary are complete in {out}", file=sys.stderr)
@@ -252,7 +248,7 @@ def cmd_tune(args) -> int:
 
 # ------------------------------------------------------------------------------------- freqresp
 def cmd_freqresp(args) -> int:
-    from stewart.output.folders import FREQRESP, with_fallback
+    from stewart.output.folders import FREQRESP
     from stewart.scenario import guard
     from stewart.scenario.freqresp import (
         DOFS,
@@ -289,17 +285,9 @@ def cmd_freqresp(args) -> int:
         result = frequency_response(scenario, names, dofs, **request, params=params, progress=progress)
     common._SIGNALS.phase = "write"  # a signal waits until the results are written
 
-    def attempt(folder: Path, fallback: bool) -> Path:
-        return write_freqresp(result, folder, overwrite=args.overwrite and not fallback,
-                              figures=not args.no_figures and not fallback)
-
-    written, reason = with_fallback(out, attempt)
-    mjlog.save(written)
-    if reason is not None:
-        return _written_elsewhere("the results", out, written, reason)
-    if not args.quiet:
-        print("\n".join(summary_table(result)))
-    print(f"report: {written / 'report.md'}")
+    written, code = write_study(args, out, mjlog, result, write_freqresp, summary_table)
+    if code is not None:
+        return code
     if common._SIGNALS.received is not None:
         print(f"stewart: interrupted; the complete results are in {written}", file=sys.stderr)
         return common._SIGNALS.exit_code()
