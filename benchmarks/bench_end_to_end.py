@@ -102,7 +102,7 @@ def must_show(repeat: int, long_s: float, short_s: float, commands=("run", "comp
     print(f"## Must-show figures (median of {repeat}; load average before: {_load()})")
     _warm_loops(["afsmc"])  # the compiled loop in numba's cache (a cold one runs the reference loop)
     _process_s(["run", "heave_sine", "--no-figures", "--duration", "0.1"])  # page cache
-    wall, cpu = [], []
+    wall, cpu, shorts, longs, bares = [], [], [], [], []
     for _ in range(repeat):
         t_short = _process_s(["run", "six_dof_sine", "--no-figures", "--duration", f"{short_s:g}"])
         c_short = _LAST_CPU[0]
@@ -111,10 +111,17 @@ def must_show(repeat: int, long_s: float, short_s: float, commands=("run", "comp
         t_long = _process_s(["run", "six_dof_sine", "--no-figures", "--duration", f"{long_s:g}"])
         wall.append((t_long - t_short) / bare)
         cpu.append((_LAST_CPU[0] - c_short) / c_bare)
+        shorts.append(t_short), longs.append(t_long), bares.append(bare)
     print(f"stewart run six_dof_sine --no-figures, ({long_s:g} s run - {short_s:g} s run) / bare mj_step loop of "
           f"the {long_s - short_s:g} s ({n} steps, last {1e6 * bare / n:.1f} us/step wall):")
     print(f"  marginal cost, wall time {statistics.median(wall):.2f}x (each: {', '.join(f'{r:.2f}' for r in wall)}); "
           f"CPU time {statistics.median(cpu):.2f}x (each: {', '.join(f'{r:.2f}' for r in cpu)}); goal <= 1.3x")
+    # A shared VM's speed changes from second to second (the same process's steps vary little, one
+    # process to the next up to 1.6x, docs: BENCHMARKS.md); the fastest of each kind is what the
+    # code costs with the least interference: (fastest long - fastest short) / fastest bare loop.
+    print(f"  fastest of each: {long_s:g} s run {min(longs):.2f} s (slowest {max(longs):.2f}), {short_s:g} s run "
+          f"{min(shorts):.2f} s ({max(shorts):.2f}), bare loop {min(bares):.2f} s ({max(bares):.2f}): marginal cost "
+          f"{(min(longs) - min(shorts)) / min(bares):.2f}x")
     for cmd in commands:
         dw, dc = [], []
         for _ in range(repeat):

@@ -159,7 +159,7 @@ def _fake_runner(monkeypatch, *, status="ok", passed=True, fail_with=None, calls
             calls.append(("controller", name, params))
         return SimpleNamespace(scenario=scenario)
 
-    def run_prepared(prepared, names, progress=None, should_stop=None):
+    def run_prepared(prepared, names, progress=None, should_stop=None, series_sink=None):
         if fail_with is not None:
             raise fail_with
         runs = [SimpleNamespace(result=SimpleNamespace(status=status)) for _ in names]

@@ -25,16 +25,19 @@ from stewart.scenario import guard
 
 
 def _run_and_report(args, scenario, names: list[str]) -> int:
+    stream = []  # the series written while it runs (one run, uncompressed), see _simulate_and_write
     try:
-        return _simulate_and_write(args, scenario, names)
+        return _simulate_and_write(args, scenario, names, stream)
     finally:  # prewarmed figure workers the report did not take (a failed run, an error) end
         if not args.no_figures:
             from stewart.output import figure_writer
 
             figure_writer.release_prewarmed()
+        for s in stream:  # its temporary folder, whatever happened
+            s.discard()
 
 
-def _simulate_and_write(args, scenario, names: list[str]) -> int:
+def _simulate_and_write(args, scenario, names: list[str], stream: list) -> int:
     from stewart.core.errors import SimulationError
     from stewart.scenario import runner
     from stewart.scenario.schema import check_memory
@@ -58,9 +61,16 @@ def _simulate_and_write(args, scenario, names: list[str]) -> int:
         prepared = runner.prepare(scenario, names, **_params_option(args, names))
         progress = _Progress(enabled=not args.quiet)
         progress.begin(f"{scenario.name} ({', '.join(names)})")
+        sink = None
+        if len(names) == 1 and scenario.kind == "platform" and not args.compress:
+            from stewart.output.npz_stream import SeriesStream
+
+            sink = SeriesStream.for_report(out)  # None: the parent folder does not exist yet
+            stream.extend([sink] if sink is not None else [])
         common._SIGNALS.phase = "run"
         try:
-            outcome = runner.run_prepared(prepared, names, progress=progress, should_stop=common._SIGNALS.should_stop)
+            outcome = runner.run_prepared(prepared, names, progress=progress,
+                                          should_stop=common._SIGNALS.should_stop, series_sink=sink)
         except SimulationError as exc:  # failed before a single sample was recorded
             progress.close()
             print(f"stewart: simulation failed: {' '.join(str(exc).split())}", file=sys.stderr)
@@ -73,7 +83,8 @@ def _simulate_and_write(args, scenario, names: list[str]) -> int:
         progress.begin("figures")
     out, reason = guard.write_with_fallback(
         outcome, out, overwrite=args.overwrite, figures=not args.no_figures, compress=args.compress,
-        detail_figures=args.detail_figures, progress=progress, should_stop=common._SIGNALS.should_stop)
+        detail_figures=args.detail_figures, progress=progress, should_stop=common._SIGNALS.should_stop,
+        series_stream=stream[0] if stream else None)
     progress.close()
     mjlog.save(out)
     report = json.loads((out / "report.json").read_text())

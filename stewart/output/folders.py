@@ -58,6 +58,7 @@ __all__ = [
     "fallback_dir",
     "is_report_folder",
     "is_stewart_folder",
+    "temp_name",
     "with_fallback",
     "write_atomically",
 ]
@@ -65,7 +66,7 @@ __all__ = [
 MAX_NAME_BYTES = 200  # the folder's name; its temporary sibling adds ~26 characters (limit 255)
 MAX_PATH_BYTES = 4000
 MAX_MARKER_BYTES = 64 * 2**20
-_TEMP_RE = re.compile(r"^\.(?P<name>.+)\.(?P<kind>partial|old)-(?P<pid>\d+)-[0-9a-f]{8}$")
+_TEMP_RE = re.compile(r"^\.(?P<name>.+)\.(?P<kind>partial|old|stream)-(?P<pid>\d+)-[0-9a-f]{8}$")
 _LEGACY_TEMP_RE = re.compile(r"^\.(?P<name>.+)\.(?P<kind>partial|old)-[0-9a-f]{8}$")
 _LEGACY_AGE_S = 3600.0
 
@@ -246,7 +247,8 @@ def _is_any_stewart_folder(path: Path) -> bool:
 
 
 def clean_stale(parent: Path, name: str | None = None) -> None:
-    """Remove the temporary siblings (`.NAME.partial-PID-*`, `.NAME.old-PID-*`) in `parent` left by
+    """Remove the temporary siblings (`.NAME.partial-PID-*`, `.NAME.old-PID-*`, `.NAME.stream-PID-*`
+    of stewart.output.npz_stream) in `parent` left by
     killed commands (their PID no longer runs), of every NAME (or only of `name`); restore a folder
     that a killed swap had moved aside when its NAME is missing."""
     try:
@@ -285,7 +287,9 @@ def clean_stale(parent: Path, name: str | None = None) -> None:
             pass
 
 
-def _temp_name(name: str, kind: str) -> str:
+def temp_name(name: str, kind: str) -> str:
+    """A temporary sibling's name for folder NAME (`.NAME.KIND-PID-HEX`; KIND partial, old or
+    stream), which clean_stale removes once PID has ended."""
     return f".{name}.{kind}-{os.getpid()}-{uuid.uuid4().hex[:8]}"
 
 
@@ -299,7 +303,7 @@ def write_atomically(out: str | os.PathLike, write: Callable[[Path], None], *, o
     parent = target.parent
     parent.mkdir(parents=True, exist_ok=True)
     clean_stale(parent)
-    tmp = parent / _temp_name(target.name, "partial")
+    tmp = parent / temp_name(target.name, "partial")
     old = None
     try:
         tmp.mkdir()
@@ -311,7 +315,7 @@ def write_atomically(out: str | os.PathLike, write: Callable[[Path], None], *, o
             if not ok:
                 raise OutputFolderError(f"{target} {why}, so it is not a {kind.label} folder of stewart and was "
                                         "not replaced")
-            old = parent / _temp_name(target.name, "old")
+            old = parent / temp_name(target.name, "old")
             os.rename(target, old)
             try:
                 os.rename(tmp, target)

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 from numpy.lib import format as npy_format
 
-__all__ = ["write_npz"]
+__all__ = ["write_members", "write_npz"]
 
 
 def _plain(a: np.ndarray) -> bool:
@@ -28,11 +28,16 @@ def write_npz(path: str | Path, arrays: dict[str, np.ndarray], *, compress: bool
     """Write {name: array} as `path` (.npz, keys = names, as numpy.savez / savez_compressed)."""
     mode = zipfile.ZIP_DEFLATED if compress else zipfile.ZIP_STORED
     with zipfile.ZipFile(path, "w", compression=mode, allowZip64=True) as zf:
-        for key, value in arrays.items():
-            a = np.asanyarray(value)
-            with zf.open(f"{key}.npy", "w", force_zip64=True) as fh:
-                if _plain(a):
-                    npy_format.write_array_header_1_0(fh, npy_format.header_data_from_array_1_0(a))
-                    fh.write(memoryview(a).cast("B"))
-                else:  # strings (the metadata JSON), Fortran order: numpy's own writer
-                    npy_format.write_array(fh, a, allow_pickle=False)
+        write_members(zf, arrays)
+
+
+def write_members(zf: zipfile.ZipFile, arrays: dict[str, np.ndarray]) -> None:
+    """Each {name: array} as member `name.npy` of the open archive zf (its compression)."""
+    for key, value in arrays.items():
+        a = np.asanyarray(value)
+        with zf.open(f"{key}.npy", "w", force_zip64=True) as fh:
+            if _plain(a):
+                npy_format.write_array_header_1_0(fh, npy_format.header_data_from_array_1_0(a))
+                fh.write(memoryview(a).cast("B"))
+            else:  # strings (the metadata JSON), Fortran order: numpy's own writer
+                npy_format.write_array(fh, a, allow_pickle=False)

@@ -222,6 +222,7 @@ def write_report(
     detail_figures: bool = False,
     progress=None,
     should_stop=None,
+    series_stream=None,
 ) -> Path:
     """Write the report folder `out_dir` atomically and return its path.
 
@@ -239,6 +240,9 @@ def write_report(
     processes while the rest is written; progress(done, total) follows them; when should_stop()
     turns true the figures end early, the report lists those written and
     `files.figures_complete` is false.
+    series_stream: a stewart.output.npz_stream.SeriesStream that wrote the run's series while it
+    ran; its file becomes timeseries.npz when it holds exactly these arrays (else, and with
+    compress=True, the file is written from memory).
     """
     out_dir = Path(out_dir)
     runs = _check_runs(runs)
@@ -308,7 +312,9 @@ def write_report(
     def write(tmp: Path) -> None:
         pages = Figures(tmp, runs, band_m=band_m, t_start=t_start_s, detail=detail_figures) if figures else None
         try:  # the children render while the time series is written
-            write_npz(tmp / TIMESERIES, _timeseries_arrays(runs), compress=compress)
+            arrays = _timeseries_arrays(runs)
+            if compress or series_stream is None or not series_stream.take(arrays, tmp / TIMESERIES):
+                write_npz(tmp / TIMESERIES, arrays, compress=compress)
             if scenario_text is not None:
                 (tmp / SCENARIO_FILE).write_text(scenario_text)
             figs = pages.wait(progress, should_stop) if pages is not None else {}

@@ -103,7 +103,7 @@ class RunPlan:
 
 
     def simulate(self, controller, *, duration_s: float | None = None, disturbances=None, progress=None,
-                 should_stop=None, loop: str = "auto"):
+                 should_stop=None, loop: str = "auto", series_sink=None):
         """One run of `controller` on this plan's TRUE plant: the one place a plan becomes a
         stewart.sim.loop.simulate call, so that every command (run, compare, sweep, tune, freqresp,
         qualify, omct, the stability battery) simulates the same plant: the scenario's hydraulics
@@ -111,7 +111,8 @@ class RunPlan:
         latency, the disturbances and seed, the plan's references and hold forces.
 
         duration_s [s]: the scenario's when None; disturbances: the scenario's when None; loop:
-        simulate's ("auto", "fast", "reference")."""
+        simulate's ("auto", "fast", "reference"); series_sink: simulate's (the series written while
+        it is recorded, stewart.output.npz_stream)."""
         sc = self.scenario
         return simulate(
             self.platform, self.trajectory, controller,
@@ -121,7 +122,7 @@ class RunPlan:
             references=self.references, hold_forces_n=self.hold_forces_n,
             progress=progress, should_stop=should_stop, control_latency_s=self.control_latency_s,
             valve=sc.valve, oil=sc.oil, supply=sc.supply, cushion=sc.cushion, hose=sc.hose,
-            oil_temperature=sc.oil_temperature, loop=loop)
+            oil_temperature=sc.oil_temperature, loop=loop, series_sink=series_sink)
 
 
 def _platform_kwargs(scenario: Scenario) -> dict:

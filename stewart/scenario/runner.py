@@ -65,13 +65,17 @@ def judge(outcome: Outcome) -> Outcome:
 
 
 def run_prepared(prepared: RunPlan, controllers: list[str], *, progress=None, should_stop=None,
-                 loop: str = "auto") -> Outcome:
+                 loop: str = "auto", series_sink=None) -> Outcome:
     """Simulate the scenario under each controller; a failed simulation keeps its partial data.
     Every run uses the plan's model, leg references and hold forces (computed once).
 
     should_stop: checked once per control step (and between runs); when it returns True the
     current run ends with status "interrupted" and no further run starts. loop: as
-    stewart.sim.loop.simulate's (the same series either way; "fast" compiles a cold loop now)."""
+    stewart.sim.loop.simulate's (the same series either way; "fast" compiles a cold loop now).
+    series_sink: a stewart.output.npz_stream.SeriesStream that writes the run's series while it is
+    recorded (write_outcome(..., series_stream=) takes the file); one controller only."""
+    if series_sink is not None and len(controllers) != 1:
+        raise ValueError("series_sink streams the series of one run; give one controller")
     scenario = prepared.scenario
     outcome = Outcome(prepared=prepared)
     if scenario.kind == "single_channel":
@@ -82,7 +86,8 @@ def run_prepared(prepared: RunPlan, controllers: list[str], *, progress=None, sh
         params = prepared.controller_params(name)
         ctrl = prepared.controller(name, params)
         try:
-            result = prepared.simulate(ctrl, progress=progress, should_stop=should_stop, loop=loop)
+            result = prepared.simulate(ctrl, progress=progress, should_stop=should_stop, loop=loop,
+                                       series_sink=series_sink)
         except SimulationError as exc:
             result = exc.partial
             outcome.failed = True
@@ -152,7 +157,7 @@ def _run_single_channel(prepared: RunPlan, controllers: list[str], progress, sho
 def write_outcome(outcome: Outcome, out_dir: Path, *, overwrite: bool = False, figures: bool = True,
                   **options) -> Path:
     """The report folder of `outcome` (stewart.output.report.write_report); options: compress,
-    detail_figures, progress, should_stop (write_report's)."""
+    detail_figures, progress, should_stop, series_stream (write_report's)."""
     scenario = outcome.prepared.scenario
     exp = scenario.expectations
     return write_report(

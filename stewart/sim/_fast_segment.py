@@ -33,7 +33,7 @@ from stewart.sim.sensors import sense_row
 DONE, NON_FINITE, BAD_COMMAND, WARNING = 0, 1, 2, 3
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)  # the GIL released: a sink's thread writes finished rows meanwhile
 def segment(row0, row_end, mj, plant, rec, ctl, sens):
     """Run rows row0 .. row_end - 1; returns (status, row): (DONE, row_end) or (DONE, n_rows) at
     the end of the run, else the failing row (NON_FINITE: state at `row` not finite, nothing of it

@@ -249,15 +249,17 @@ def event_rows(r) -> np.ndarray:
     return rows[rows < r.n_rows]
 
 
-def run_rows(r, fast: Fast, progress, should_stop):
-    """The compiled loop; returns (complete_rows, error, interrupted) like loop._reference_rows."""
+def run_rows(r, fast: Fast, progress, should_stop, series_sink=None):
+    """The compiled loop; returns (complete_rows, error, interrupted) like loop._reference_rows.
+    series_sink.rows_done(stop) after each segment (loop.simulate); the segment releases the GIL,
+    so the sink's thread writes the finished rows meanwhile."""
     n_rows, t = r.n_rows, r.t
     events = event_rows(r)
     is_event = np.zeros(n_rows + 1, dtype=bool)
     is_event[events] = True
     stops = np.zeros(n_rows + 1, dtype=bool)
     stops[events] = True
-    if progress is not None or should_stop is not None:
+    if progress is not None or should_stop is not None or series_sink is not None:
         stops[np.arange(0, n_rows, r.report_every) + 1] = True
     stops[n_rows] = True
     stop_rows = np.flatnonzero(stops)
@@ -288,6 +290,8 @@ def run_rows(r, fast: Fast, progress, should_stop):
             complete, error = reached + 1, _warning_message(r, t[reached + 1])
             break
         complete = reached
+        if series_sink is not None:
+            series_sink.rows_done(reached)
         if progress is not None:
             for k in range(row, min(end, n_rows - 1)):
                 if k % r.report_every == 0:

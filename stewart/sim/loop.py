@@ -127,6 +127,7 @@ def simulate(
     oil_temperature=None,
     loop: str = "auto",
     audit=None,
+    series_sink=None,
 ) -> SimulationResult:
     """Run the closed loop for `duration_s` [s] and return the recorded time series.
 
@@ -162,6 +163,11 @@ def simulate(
 
     audit: a stewart.sim.energy_audit.EnergyAudit observing every physics step (energy and oil
     volume balance); it needs the readable loop ("auto" runs it; "fast" is refused).
+
+    series_sink: an observer of the recorded series while it is recorded (stewart.output.npz_stream
+    writes timeseries.npz meanwhile): `begin(result)` before the first row, with a result whose
+    arrays are the recorder's buffers (every row, filled as the run goes), then, with the compiled
+    loop, `rows_done(stop)` after each segment once rows [0, stop) are final.
     """
     if loop not in LOOPS:
         raise ConfigError(f"loop = {loop!r} is out of range; valid: {', '.join(LOOPS)}")
@@ -221,7 +227,8 @@ def simulate(
                                    oil_temperature=oil_temperature)
     mechanism = plant_effects.mechanism_constants(own, hydraulics, cushion)
     return _run(own, controller, refs, substeps, legs, disturbances, seed, progress, hold_forces_n,
-                delay, should_stop, loop, mechanism=mechanism, cushion=cushion, audit=audit)
+                delay, should_stop, loop, mechanism=mechanism, cushion=cushion, audit=audit,
+                series_sink=series_sink)
 
 
 class _Run:
@@ -445,7 +452,7 @@ def _sensor_layout(model: mujoco.MjModel) -> dict:
 
 def _run(platform, controller, refs: LegReferences, substeps: int, legs: HydraulicLegs, disturbances,
          seed, progress, hold_forces_n=None, delay: int = 0, should_stop=None,
-         loop: str = "reference", mechanism=None, cushion=None, audit=None) -> SimulationResult:
+         loop: str = "reference", mechanism=None, cushion=None, audit=None, series_sink=None) -> SimulationResult:
     """The loop of `simulate` (arguments validated there); one row per control instant refs.t.
     delay: physics steps between sampling and applying a command (the latency)."""
     r = _setup(platform, controller, refs, substeps, legs, disturbances, seed, hold_forces_n, delay,
@@ -461,16 +468,31 @@ def _run(platform, controller, refs: LegReferences, substeps: int, legs: Hydraul
         fast, why = fast_loop.prepare(r)
         if fast is None and loop == "fast":
             raise ConfigError(f"loop = 'fast' is not available for this run: {why}")
+    if series_sink is not None:  # the recorder's buffers, rows final as the loop passes them
+        series_sink.begin(_result(r, cushion, "ok", None, 0.0))
     wall_start = time.perf_counter()
     if fast is not None:
-        complete_rows, error, interrupted = fast_loop.run_rows(r, fast, progress, should_stop)
+        complete_rows, error, interrupted = fast_loop.run_rows(r, fast, progress, should_stop,
+                                                               series_sink)
     else:
         complete_rows, error, interrupted = _reference_rows(r, progress, should_stop)
     wall = time.perf_counter() - wall_start
     if progress is not None:
         progress(r.n_rows, r.n_rows)
-    rec = r.rec
-    result = SimulationResult(
+    result = _result(r, cushion, "ok" if error is None else "failed", error, wall)
+    if interrupted is not None and error is None:
+        return dataclasses.replace(result.truncated(complete_rows), status="interrupted", error=interrupted)
+    if error is not None:
+        # Keep every complete row recorded before the failure.
+        partial = result.truncated(complete_rows)
+        raise SimulationError(error, partial=partial)
+    return result
+
+
+def _result(r: _Run, cushion, status: str, error: str | None, wall_s: float) -> SimulationResult:
+    """The run's SimulationResult over the recorder's buffers (all rows)."""
+    rec, refs, legs, platform = r.rec, r.refs, r.legs, r.platform
+    return SimulationResult(
         t=r.t,
         ref=refs.length,
         ref_vel=refs.rate,
@@ -496,10 +518,10 @@ def _run(platform, controller, refs: LegReferences, substeps: int, legs: Hydraul
         estimates=rec.estimates,
         physics_dt=r.physics_dt,
         control_dt=r.control_dt,
-        controller=controller.name,
-        status="ok" if error is None else "failed",
+        controller=r.controller.name,
+        status=status,
         error=error,
-        wall_time_s=wall,
+        wall_time_s=wall_s,
         plant_models=tuple(name for name, opt in (("valve", legs.valve), ("oil", legs.oil),
                                                   ("supply", legs.supply),
                                                   ("joints", platform.joint_effects),
@@ -507,10 +529,3 @@ def _run(platform, controller, refs: LegReferences, substeps: int, legs: Hydraul
                                                   ("hose", getattr(legs, "hose", None)))
                            if opt is not None),
     )
-    if interrupted is not None and error is None:
-        return dataclasses.replace(result.truncated(complete_rows), status="interrupted", error=interrupted)
-    if error is not None:
-        # Keep every complete row recorded before the failure.
-        partial = result.truncated(complete_rows)
-        raise SimulationError(error, partial=partial)
-    return result
