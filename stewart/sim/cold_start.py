@@ -75,7 +75,7 @@ def is_ready(dispatcher, args) -> bool:
 
 
 def choose_compiled(segment, args, r, *, forced: bool = False) -> bool:
-    """Whether run `r` (a loop._Run) takes the compiled `segment` (called with `args`): yes when it
+    """Whether run `r` (a run_setup._Run) takes the compiled `segment` (called with `args`): yes when it
     is ready, when `forced` (loop="fast") or when the reference loop's budget for it is spent
     with this run's physics steps; otherwise counts them for it and returns False. A helper of
     this process compiling the shared pieces is waited for first (meanwhile, on the reference

@@ -11,7 +11,7 @@ What runs where:
   per physics step MuJoCo's C `mj_step` (stewart.sim.fast_mujoco) and the hydraulics kernel;
   after each control period MuJoCo's fatal warning counters (read in place in mjData).
 - Python, between segments: the events (payload changes, supply-pressure changes, wrench start
-  and end; `loop._apply_events`, the same code as the reference loop, called at every row where
+  and end; `run_setup._apply_events`, the same code as the reference loop, called at every row where
   one of them can change anything: the change rows, and every row of a supply ramp), progress
   and should_stop. A segment ends at the next such row, and, when progress or should_stop is
   given, after every row k with k % max(1, rows // 100) == 0: progress is reported at the same
@@ -20,7 +20,7 @@ What runs where:
 - Failures come back as a status and the row reached (non-finite state, non-finite command,
   MuJoCo warning) and become the reference loop's messages and partial results.
 - Sensor noise: drawn in Python before either loop starts (stewart.sim.sensors.draw_noise, in
-  loop._setup), so both loops scale the same numbers; the sensor step is
+  run_setup._setup), so both loops scale the same numbers; the sensor step is
   stewart.sim.sensors.sense_row, the compiled twin of the reference loop's sensors.measure.
 
 Each controller kernel gets its own copy of the segment module (generated from
@@ -47,7 +47,7 @@ from stewart.sim import _fast_segment
 from stewart.sim import fast_mujoco as fm
 from stewart.sim.cold_start import choose_compiled
 from stewart.sim.compile_cache import cache_dir
-from stewart.sim.loop import (
+from stewart.sim.run_setup import (
     _FATAL_WARNINGS,
     _apply_events,
     _bad_command_message,
@@ -57,7 +57,7 @@ from stewart.sim.loop import (
 )
 
 _TEMPLATE_IMPORT = "from controllers.linear_kernels import constant_step as kernel  # KERNEL"
-_EVENT_TOL = 1e-12  # loop._apply_events: a payload change applies at t_k >= time - 1e-12
+_EVENT_TOL = 1e-12  # run_setup._apply_events: a payload change applies at t_k >= time - 1e-12
 
 
 @dataclass
@@ -224,7 +224,7 @@ def _hose_arrays(legs):
 
 
 def event_rows(r) -> np.ndarray:
-    """Rows at which loop._apply_events can change something (row 0 always): payload change
+    """Rows at which run_setup._apply_events can change something (row 0 always): payload change
     rows, wrench start and end rows, supply change rows and every row of a supply ramp."""
     t = r.t
     rows = [0]
