@@ -11,7 +11,9 @@ Must-show figures (issue 14), each a median over --repeat, processes and bare lo
 1. Marginal cost of a long run: wall time of `stewart run six_dof_sine --no-figures --duration 40`
    minus the same with `--duration 2`, whole processes (imports, prepare, loop, metrics, writing), as
    a ratio to a bare Python `mujoco.mj_step` loop of the same model for the same 38 s of steps, timed
-   in this process between the two (goal <= 1.3x).
+   in this process between the two (goal <= 1.3x); also (fastest long - fastest short) / fastest
+   bare loop: a shared VM's speed changes by up to 1.6x from one process to the next, and the
+   fastest of each kind is the least disturbed (use --repeat 9 or more).
 2. Figures of a 10 s run: `stewart run heave_sine` minus `stewart run heave_sine --no-figures`
    (goal <= 1.5 s); and the same for `stewart compare heave_sine` (its [compare] controllers).
 
