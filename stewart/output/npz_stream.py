@@ -177,7 +177,7 @@ class SeriesStream:
             os.close(self._fd)
             self._fd = None
             os.replace(self.path, path)
-        except OSError:
+        except (OSError, ValueError, zipfile.LargeZipFile):  # e.g. a full disk: written from memory
             return False
         self.taken = True
         return True
