@@ -140,3 +140,22 @@ def test_a_run_streams_its_recorder_rows(tmp_path, loop):
         assert seen == []
     write_npz(tmp_path / "reference.npz", arrays)
     assert (tmp_path / "timeseries.npz").read_bytes() == (tmp_path / "reference.npz").read_bytes()
+
+
+@pytest.mark.parametrize("extra, taken", [((), [True]), (("--compress",), [])])
+def test_stewart_run_takes_the_streamed_file(tmp_path, capsys, monkeypatch, extra, taken):
+    """The CLI's own path: the streamed file becomes the report's timeseries.npz (not a silent
+    fallback to writing from memory), and nothing but the report is left beside it."""
+    from stewart import cli
+
+    seen = []
+    take = SeriesStream.take
+    monkeypatch.setattr(SeriesStream, "take", lambda self, *a: seen.append(take(self, *a)) or seen[-1])
+    code = cli.main(["run", "heave_sine", "--no-figures", "--duration", "0.2", "--quiet",
+                     "--out", str(tmp_path / "r"), *extra])
+    capsys.readouterr()
+    assert code == 0
+    assert seen == taken
+    assert os.listdir(tmp_path) == ["r"]
+    with np.load(tmp_path / "r" / "timeseries.npz") as z:
+        assert z["pos"].shape == (len(z["t"]), 6) and np.isfinite(z["pos"]).all()
