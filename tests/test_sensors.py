@@ -259,3 +259,30 @@ def test_default_cutoff_follows_the_control_rate():
         SensorModel(velocity_cutoff_hz=600.0).cutoff_hz(5e-4)
     with pytest.raises(ConfigError, match="ideal"):
         SensorModel(ideal="yes")
+
+
+def test_the_noise_drawn_on_the_set_ups_thread_is_draw_noises():
+    """run_setup._Background fills the run's noise on another thread: the numbers of
+    draw_noise(rng(seed)) bit for bit (one process), the recorder's buffers touched, and what the
+    thread raises comes back from wait()."""
+    from stewart.sim.recorder import Recorder
+    from stewart.sim.run_setup import _Background
+
+    sensor = SensorModel()
+    assert sensor.noisy
+    rec = Recorder(5000, 6, 25, 24, 6)
+    bg = _Background(sensor, np.random.default_rng(11), 5000, rec)
+    bg.wait()
+    np.testing.assert_array_equal(bg.noise, sensors.draw_noise(sensor, np.random.default_rng(11), 5000))
+    assert rec.qpos[0, 0] == 0.0 and rec.qpos.reshape(-1)[512] == 0.0  # one write per 4 KiB page
+    exact = _Background(SensorModel.exact(), np.random.default_rng(11), 5000, rec)
+    exact.wait()
+    assert exact.noise.shape == (1, sensors.N_NOISE) and not exact.noise.any()
+
+    class Broken(Recorder):
+        def touch(self):
+            raise MemoryError("no pages")
+
+    failing = _Background(sensor, np.random.default_rng(11), 10, Broken(10, 6, 1, 1))
+    with pytest.raises(MemoryError, match="no pages"):
+        failing.wait()

@@ -339,6 +339,7 @@ def _run(platform, controller, refs: LegReferences, substeps: int, legs: Hydraul
             raise ConfigError(f"loop = 'fast' is not available for this run: {why}")
     if series_sink is not None:  # the recorder's buffers, rows final as the loop passes them
         series_sink.begin(_result(r, cushion, "ok", None, 0.0))
+    r.background.wait()  # the noise and the recorder's pages (run_setup._Background)
     wall_start = time.perf_counter()
     if fast is not None:
         complete_rows, error, interrupted = fast_loop.run_rows(r, fast, progress, should_stop,

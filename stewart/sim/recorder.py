@@ -102,6 +102,14 @@ class Recorder:
         self._n_rows = n_rows
         self._n_legs = n_legs
 
+    def touch(self) -> None:
+        """Fault in every page of the row buffers now, one write per 4 KiB (each row is written by
+        the loop before it counts): a fresh process pays 0.02-0.13 s for a 40 s run's ~100 MB, which
+        run_setup does on another thread while the set-up goes on (numpy writes without the GIL)."""
+        for a in vars(self).values():
+            if isinstance(a, np.ndarray) and a.ndim and a.shape[0] == self._n_rows and a.size:
+                a.reshape(-1)[:: 4096 // a.itemsize] = 0.0
+
     def record(self, row, data, n_connect, state, force, slide_q, slide_v, retracted, free_q,
                legs) -> bool:
         """Row `row` from MjData and the legs (a HydraulicLegs: state, supply and return pressure,

@@ -5,6 +5,8 @@ disturbance events both loops apply at control instants; the failure messages bo
 
 from __future__ import annotations
 
+import threading
+
 import mujoco
 import numpy as np
 
@@ -13,7 +15,7 @@ from stewart.physics import mechanism_forces
 from stewart.physics.hydraulics import HydraulicLegs
 from stewart.sim.recorder import Recorder
 from stewart.sim.references import LegReferences
-from stewart.sim.sensors import PRESSURE_COLUMNS, draw_noise, new_state
+from stewart.sim.sensors import N_NOISE, PRESSURE_COLUMNS, draw_noise, new_state
 
 # MuJoCo warnings that mean the simulation can no longer be trusted.
 _FATAL_WARNINGS = (
@@ -46,6 +48,35 @@ def _add_payload_mass(model: mujoco.MjModel, body_id: int, added_mass_kg: float)
     model.body_mass[body_id] = new_mass
 
 
+class _Background:
+    """A run's sensor noise (draw_noise's numbers) and the first touch of its recorder's buffers, on
+    another thread while the set-up goes on (numpy fills and writes without the GIL; a 40 s run's
+    noise takes ~0.04 s, its ~100 MB of fresh pages 0.02-0.13 s on the 2-core VM). `wait()` before
+    the first row: it re-raises what the thread raised."""
+
+    def __init__(self, sensor, rng: np.random.Generator, n_rows: int, rec: Recorder):
+        self.noise = np.empty((n_rows, N_NOISE)) if sensor.noisy else draw_noise(sensor, rng, n_rows)
+        self._error: BaseException | None = None
+        self._thread = threading.Thread(target=self._work, args=(sensor, rng, n_rows, rec), daemon=True,
+                                        name="stewart-run-setup")
+        self._thread.start()
+
+    def _work(self, sensor, rng, n_rows, rec) -> None:
+        try:
+            if sensor.noisy:
+                draw_noise(sensor, rng, n_rows, out=self.noise)
+            rec.touch()
+        except BaseException as exc:  # re-raised by wait(), in the run's thread
+            self._error = exc
+
+    def wait(self) -> None:
+        if self._thread is not None:
+            self._thread.join()
+            self._thread = None
+        if self._error is not None:
+            raise self._error
+
+
 class _Run:
     """Everything a run's loop needs, set up once (shared by the reference loop here and the
     compiled loop of stewart.sim.fast_loop)."""
@@ -65,6 +96,13 @@ def _setup(platform, controller, refs: LegReferences, substeps: int, legs: Hydra
     r.n_rows = len(r.t)
     r.slide_q = np.ascontiguousarray(platform.slide_qpos_adr, dtype=np.int64)
     r.slide_v = np.ascontiguousarray(platform.slide_dof_adr, dtype=np.int64)
+    # The recorder and the whole run's sensor noise (stewart.sim.sensors: the same numbers for both
+    # loops and for every controller of a scenario), prepared on another thread meanwhile.
+    r.rec = Recorder(r.n_rows, 6, model.nq, model.nv, model.nsensordata)
+    r.sensor = disturbances.sensor
+    r.rng = np.random.default_rng(seed)
+    r.background = _Background(r.sensor, r.rng, r.n_rows, r.rec)
+    r.sensor_noise = r.background.noise
     r.data = data = mujoco.MjData(model)
     platform.assemble(data, refs.pose[0])
     if hold_forces_n is None:
@@ -91,15 +129,9 @@ def _setup(platform, controller, refs: LegReferences, substeps: int, legs: Hydra
     r.controller = controller
     controller.reset()
     r.disturbances = disturbances
-    r.sensor = disturbances.sensor
-    r.rng = np.random.default_rng(seed)
-    # The sensor model (stewart.sim.sensors): its constants, the whole run's noise drawn now (the
-    # same numbers for both loops and for every controller of a scenario), its filter states.
     r.sensor_cfg = r.sensor.config(r.control_dt)
-    r.sensor_noise = draw_noise(r.sensor, r.rng, r.n_rows)
     r.sensor_state = new_state(6)
     r.pressure_columns = PRESSURE_COLUMNS
-    r.rec = Recorder(r.n_rows, 6, model.nq, model.nv, model.nsensordata)
     r.n_connect = int(np.sum(model.eq_type == mujoco.mjtEq.mjEQ_CONNECT))
 
     r.free_q = platform.free_qpos_adr

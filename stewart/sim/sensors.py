@@ -165,12 +165,13 @@ def frequency_response(coefficients, freq_hz, dt_s: float) -> np.ndarray:
     return (b0 + b1 * z1 + b2 * z1**2) / (1.0 + a1 * z1 + a2 * z1**2)
 
 
-def draw_noise(sensor: SensorModel, rng: np.random.Generator, n_rows: int) -> np.ndarray:
+def draw_noise(sensor: SensorModel, rng: np.random.Generator, n_rows: int, out=None) -> np.ndarray:
     """Standard normals (n_rows, 24) of a run (per row: 6 length, 6 velocity, 6 p1, 6 p2), or one row of
-    zeros when the model draws none; both loops scale the same numbers."""
+    zeros when the model draws none; both loops scale the same numbers. out: an (n_rows, 24) float64
+    array to fill (the same numbers), e.g. on another thread (numpy fills it without the GIL)."""
     if not sensor.noisy:
         return np.zeros((1, N_NOISE))
-    return rng.standard_normal((n_rows, N_NOISE))
+    return rng.standard_normal((n_rows, N_NOISE), out=out)
 
 
 def new_state(n_legs: int = 6) -> np.ndarray:
