@@ -18,7 +18,8 @@ Must-show figures (issue 14), each a median over --repeat, processes and bare lo
    (goal <= 1.5 s); and the same for `stewart compare heave_sine` (its [compare] controllers).
 
 Phase tables: a fresh child process per command times each phase the CLI goes through (imports,
-prepare, the loop, metrics, writing report.json/report.md/timeseries.npz, figures, video with
+prepare, the loop, metrics, writing report.json/report.md/timeseries.npz (for `run` the series streamed
+while the loop runs, as the CLI does), figures, video with
 --video) and prints it per second of simulated time and as a ratio to the bare loop of the same
 steps (times the number of runs for compare). Not a test: a shared machine moves the absolute
 numbers; the ratios (bare loop timed alongside) move less. The load average is printed with each.
@@ -247,23 +248,30 @@ def _phases(command: str, scenario_name: str, duration: float | None, video: boo
     scenario = load_scenario(scenarios_dir() / f"{scenario_name}.toml")
     scenario = scenario.with_overrides(duration_s=duration, seed=None)
     names = [scenario.controller.name] if command == "run" else list(scenario.compare_controllers)
-    t = time.perf_counter()
-    plan = runner.prepare(scenario, names)
-    t_prepare = time.perf_counter() - t
-    t = time.perf_counter()
-    outcome = runner.run_prepared(plan, names)
-    t_run = time.perf_counter() - t
-    t = time.perf_counter()
-    runner.judge(outcome)
-    t_metrics = time.perf_counter() - t
-    out = {}
     with tempfile.TemporaryDirectory() as tmp:
         t = time.perf_counter()
-        runner.write_outcome(outcome, Path(tmp) / "plain", figures=False)
+        plan = runner.prepare(scenario, names)
+        t_prepare = time.perf_counter() - t
+        sink = None
+        if command == "run" and scenario.kind == "platform":  # the series streamed, as `stewart run` does
+            from stewart.output.npz_stream import SeriesStream
+
+            sink = SeriesStream.for_report(Path(tmp) / "plain")
+        t = time.perf_counter()
+        outcome = runner.run_prepared(plan, names, series_sink=sink)
+        t_run = time.perf_counter() - t
+        t = time.perf_counter()
+        runner.judge(outcome)
+        t_metrics = time.perf_counter() - t
+        t = time.perf_counter()
+        runner.write_outcome(outcome, Path(tmp) / "plain", figures=False, series_stream=sink)
         t_write = time.perf_counter() - t
+        t = time.perf_counter()  # the same written from memory: what the figures' write adds to
+        runner.write_outcome(outcome, Path(tmp) / "memory", figures=False)
+        t_memory = time.perf_counter() - t
         t = time.perf_counter()
         runner.write_outcome(outcome, Path(tmp) / "figs", figures=True)
-        t_figs = time.perf_counter() - t - t_write
+        t_figs = time.perf_counter() - t - t_memory
         t_video = None
         if video:
             from stewart.output.video import render_run
