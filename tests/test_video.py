@@ -295,7 +295,10 @@ def test_ctrl_c_in_a_terminal_finishes_the_file(tmp_path):
     """SIGINT to the whole process group (what a terminal's Ctrl-C does) while 2 workers render:
     the workers and ffmpeg ignore it, the caller stops and finishes the file with the frames so far."""
     code = (
-        "import sys, mujoco, numpy as np\n"
+        "import signal, sys, mujoco, numpy as np\n"
+        # A terminal's process starts with Ctrl-C at Python's handler; a suite run as a background
+        # job (`bash .ci/run &`) hands its children SIGINT ignored, and Python then keeps it ignored.
+        "signal.signal(signal.SIGINT, signal.default_int_handler)\n"
         "from stewart.output.video import render_video\n"
         "m = mujoco.MjModel.from_xml_string(open('box.xml').read())\n"
         "t = np.linspace(0, 100, 1001); q = np.c_[np.sin(t), t]\n"
