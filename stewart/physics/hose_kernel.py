@@ -60,6 +60,8 @@ from stewart.physics.hydraulic_kernel import (
     _PT,
     _QMAX,
     _REFILL,
+    _ROW_EXTEND,
+    _ROW_RETRACT,
     _S,
     _SATON,
     _SLEW,
@@ -226,9 +228,9 @@ def _advance_hose_kernel(state, hose, x, v, u_cmd, force_out, c, hc):
             up = 0.0
             um = 0.0
             if o_p > 0.0:
-                up = _curve(o_p, c, 1) if curve_on else o_p
+                up = _curve(o_p, c, _ROW_EXTEND) if curve_on else o_p
             if o_m > 0.0:
-                um = _curve(o_m, c, 2) if curve_on else o_m
+                um = _curve(o_m, c, _ROW_RETRACT) if curve_on else o_m
             klp = kl
             klm = kl
             if leak_on:

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 from stewart.physics import supply as supply_model
@@ -62,6 +63,9 @@ _XBACK, _MIDP, _REFILL, _BEXP = range(25, 29)
 # valve options (stewart.physics.valve): flags 0/1, then values; flow-curve table
 _VALVE, _SLEWON, _SLEW, _PLAYON, _HH, _LAP, _LEAKON, _C0, _CURVEON, _NPTS = range(29, 39)
 _TAB = 39  # opening[MAX], extend[MAX], retract[MAX]
+# The flow-curve rows `_curve` reads, as int64 (not Python ints): numba would compile `_curve` once
+# per literal row, a second time for nothing on every cold cache.
+_ROW_EXTEND, _ROW_RETRACT = np.int64(1), np.int64(2)
 _MAXP = valve_model.MAX_CURVE_POINTS
 # oil options (stewart.physics.oil)
 _OIL, _KSLOPE, _ALPHA, _NPOLY, _PATM = range(_TAB + 3 * _MAXP, _TAB + 3 * _MAXP + 5)
@@ -247,9 +251,9 @@ def _advance_kernel(state, x, v, u_cmd, force_out, c):
             up = 0.0
             um = 0.0
             if o_p > 0.0:
-                up = _curve(o_p, c, 1) if curve_on else o_p
+                up = _curve(o_p, c, _ROW_EXTEND) if curve_on else o_p
             if o_m > 0.0:
-                um = _curve(o_m, c, 2) if curve_on else o_m
+                um = _curve(o_m, c, _ROW_RETRACT) if curve_on else o_m
             klp = kl
             klm = kl
             if leak_on:
