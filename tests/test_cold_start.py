@@ -208,6 +208,36 @@ def test_precompile_compute_leaves_the_controller_untouched(plan, monkeypatch):
     assert len(called) == 1
 
 
+def test_the_recorder_row_is_compiled_by_whichever_side_claims_it_first(plan, monkeypatch, tmp_path):
+    """Helper and run both compiling the recorder row cost the first run ~1.3 s: one claim each,
+    the first wins; the helper's claim is released when it ends."""
+    from stewart.sim import compile_cache
+
+    monkeypatch.setattr(compile_cache, "cache_dir", lambda: tmp_path)
+    compiled = []
+    monkeypatch.setattr(cold_start, "compile_recorder", lambda legs: compiled.append(legs))
+    ctrl = plan.controller("pid", plan.controller_params("pid"))
+    r = types.SimpleNamespace(controller=ctrl, refs=plan.references, t=plan.references.t, legs="legs of the run")
+    helper = types.SimpleNamespace(pid=4242, poll=lambda: None)  # a helper, still compiling
+    monkeypatch.setattr(cold_start, "_HELPER", [helper])
+    assert cold_start.claim_recorder(4242)  # the helper got to it first
+    cold_start.precompile_compute(r)
+    assert compiled == []  # the run leaves it to the helper
+    assert cold_start.claim_recorder(4243)  # another helper's claim is its own
+    cold_start._release_claim(4242)
+    cold_start.precompile_compute(r)
+    assert compiled == ["legs of the run"]  # first to claim now: the run compiles it
+    monkeypatch.setattr(cold_start.os, "getpid", lambda: 4242)
+    compiled.clear()
+    cold_start.compile_pieces(helper=True)  # the helper after the hydraulics: claimed by the run
+    assert compiled == []
+    cold_start.compile_pieces()  # `stewart warmup`: no claim asked
+    assert len(compiled) == 1
+    helper.poll = lambda: 0  # the helper ends: its claim goes
+    cold_start.await_helper()
+    assert not (tmp_path / "recorder-claim-4242").exists() and cold_start._HELPER == []
+
+
 @pytest.mark.slow
 def test_the_helper_compiles_what_the_reference_loop_calls(tmp_path):
     # The helper's argument types must be the loop's: otherwise the run compiles them again.
@@ -350,7 +380,7 @@ def test_the_helper_is_not_started_when_turned_off_or_current(monkeypatch, tmp_p
 
     started = []
     monkeypatch.setattr(cold_start.subprocess, "Popen", lambda *a, **k: started.append(a[0]) or types.SimpleNamespace(
-        poll=lambda: 0))
+        pid=4242, poll=lambda: 0))
     monkeypatch.setattr(compile_cache, "cache_dir", lambda: tmp_path)
     monkeypatch.setattr(cold_start, "_HELPER", [])
     monkeypatch.setattr(cold_start, "_cores", lambda: 2)

@@ -27,7 +27,9 @@ script, stewart.cli) starts `start_helper()` (one process, `python -m stewart.si
 which compiles them into numba's cache and writes a marker) before it loads the simulation,
 compiles the plan's kernels and the controller's own meanwhile (`precompile_compute`), and waits
 for it before the first row (`await_helper`); the console script ends it with the command
-(`stop_helper`). Not on a single core; STEWART_NO_WARMUP=1 turns it off.
+(`stop_helper`). Not on a single core; STEWART_NO_WARMUP=1 turns it off. The recorder row goes to
+whichever of the two gets to it first (`claim_recorder`, a file created once): the helper after
+the hydraulics, the run after its own kernels; both compiling it cost the run ~1.3 s.
 """
 
 from __future__ import annotations
@@ -38,8 +40,8 @@ import subprocess
 import sys
 import time
 
-__all__ = ["DEFAULT_BUDGET_STEPS", "PIECES_MARKER", "await_helper", "budget_steps", "choose_compiled", "compile_pieces",
-           "is_ready", "precompile_compute", "reference_steps", "start_helper", "stop_helper"]
+__all__ = ["DEFAULT_BUDGET_STEPS", "PIECES_MARKER", "await_helper", "budget_steps", "choose_compiled", "claim_recorder",
+           "compile_pieces", "is_ready", "precompile_compute", "reference_steps", "start_helper", "stop_helper"]
 
 DEFAULT_BUDGET_STEPS = 100_000  # physics steps (50 s simulated at 0.5 ms; see above)
 
@@ -96,10 +98,11 @@ def reference_steps() -> int:
     return sum(_SPENT.values())
 
 
-def compile_pieces() -> None:
+def compile_pieces(*, helper: bool = False) -> None:
     """Compile (or load) the kernels every reference-loop run calls, with the argument types the
     loop passes (read-only slide indices as Platform's, float64 C arrays): the hydraulics kernel
-    of HydraulicLegs (no hoses), then the recorder row (stewart.sim.recorder)."""
+    of HydraulicLegs (no hoses), then the recorder row (stewart.sim.recorder); helper: as the
+    helper process, the recorder only unless the run that started it has claimed it."""
     import numpy as np
 
     from stewart.physics.hydraulic_params import HydraulicParams
@@ -108,7 +111,34 @@ def compile_pieces() -> None:
     legs = HydraulicLegs(HydraulicParams(), 6, dt=5e-4)
     qpos, index = np.zeros(12), _slide_index()
     legs.advance_from_joints(qpos, qpos.copy(), index, index, np.zeros(6), np.zeros(6))
-    compile_recorder(legs)
+    if not helper or claim_recorder(os.getpid()):
+        compile_recorder(legs)
+
+
+def _claim_path(helper_pid: int):
+    from stewart.sim.compile_cache import cache_dir
+
+    return cache_dir() / f"recorder-claim-{helper_pid}"
+
+
+def claim_recorder(helper_pid: int) -> bool:
+    """Whether the caller compiles the recorder row: the first of the helper (pid helper_pid) and
+    the run that started it to ask gets True, the other False. A file system that refuses the
+    claim's file answers True (both may then compile it, as before the claim)."""
+    try:
+        os.close(os.open(_claim_path(helper_pid), os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o600))
+        return True
+    except FileExistsError:
+        return False
+    except OSError:
+        return True
+
+
+def _release_claim(helper_pid: int) -> None:
+    try:
+        _claim_path(helper_pid).unlink(missing_ok=True)
+    except OSError:
+        pass
 
 
 def _slide_index():
@@ -168,6 +198,7 @@ def await_helper(timeout_s: float = HELPER_TIMEOUT_S) -> None:
         time.sleep(0.01)
     if proc.poll() is not None:
         _HELPER.clear()
+        _release_claim(proc.pid)
 
 
 def stop_helper() -> None:
@@ -180,13 +211,15 @@ def stop_helper() -> None:
                 proc.wait(timeout=5)
             except subprocess.TimeoutExpired:
                 proc.kill()
+                proc.wait()
+        _release_claim(proc.pid)
 
 
 def precompile_compute(r) -> None:
     """While the helper compiles: compile what a built-in controller's `compute` calls (e.g.
     AFSMC's compiled step) by one update of a copy of it with the first row's argument types (the
     run's own controller is untouched; anything that fails is left to the loop), then the recorder
-    row unless the helper has finished (numba loads it if the helper has cached it meanwhile)."""
+    row unless the helper has finished or claimed it (`claim_recorder`)."""
     controller = r.controller
     if not _HELPER:
         return
@@ -203,8 +236,8 @@ def precompile_compute(r) -> None:
         twin.compute(r.t[0], refs.length[0], refs.rate[0], refs.acceleration[0], x, x * 0.0, **extra)
     except Exception:  # a compile hint only
         pass
-    if _HELPER and _HELPER[0].poll() is None:
-        # The helper compiles the hydraulics first: the recorder here, unless it is cached by now.
+    if _HELPER and _HELPER[0].poll() is None and claim_recorder(_HELPER[0].pid):
+        # The helper compiles the hydraulics first: the recorder here, unless it got to it first.
         compile_recorder(r.legs)
 
 
@@ -212,7 +245,7 @@ def _main() -> int:
     from stewart.sim.compile_cache import cache_key, write_marker
 
     key = cache_key()
-    compile_pieces()
+    compile_pieces(helper=True)
     write_marker(PIECES_MARKER, {"key": key})
     return 0
 
