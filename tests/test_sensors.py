@@ -271,10 +271,13 @@ def test_the_noise_drawn_on_the_set_ups_thread_is_draw_noises():
     sensor = SensorModel()
     assert sensor.noisy
     rec = Recorder(5000, 6, 25, 24, 6)
+    rec.qpos[:] = 7.0  # fresh pages read 0 anyway: mark them to see which entries the touch writes
     bg = _Background(sensor, np.random.default_rng(11), 5000, rec)
     bg.wait()
     np.testing.assert_array_equal(bg.noise, sensors.draw_noise(sensor, np.random.default_rng(11), 5000))
-    assert rec.qpos[0, 0] == 0.0 and rec.qpos.reshape(-1)[512] == 0.0  # one write per 4 KiB page
+    flat = rec.qpos.reshape(-1)
+    touched = np.flatnonzero(flat == 0.0)  # one write per 4 KiB page (512 doubles), nothing else
+    np.testing.assert_array_equal(touched, np.arange(0, flat.size, 512))
     exact = _Background(SensorModel.exact(), np.random.default_rng(11), 5000, rec)
     exact.wait()
     assert exact.noise.shape == (1, sensors.N_NOISE) and not exact.noise.any()

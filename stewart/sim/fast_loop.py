@@ -19,8 +19,9 @@ What runs where:
   max(1, rows // 100) rows (the reference loop checks it every row).
 - Failures come back as a status and the row reached (non-finite state, non-finite command,
   MuJoCo warning) and become the reference loop's messages and partial results.
-- Sensor noise: drawn in Python before either loop starts (stewart.sim.sensors.draw_noise, in
-  run_setup._setup), so both loops scale the same numbers; the sensor step is
+- Sensor noise: drawn in Python before either loop starts (stewart.sim.sensors.draw_noise, on
+  run_setup._Background's thread during the set-up, waited for before the first row), so both
+  loops scale the same numbers; the sensor step is
   stewart.sim.sensors.sense_row, the compiled twin of the reference loop's sensors.measure.
 
 Each controller kernel gets its own copy of the segment module (generated from
