@@ -82,7 +82,6 @@ from stewart.physics.hydraulic_kernel import (
     _sq_slope,
 )
 from stewart.physics.oil import beta_eff
-from stewart.physics.supply import supply_step
 
 # this kernel compiles in the hoseless kernel's helpers, the oil modulus and the supply step
 _drop_stale_kernel_cache("hose_kernel", ("hydraulic_kernel", "valve", "oil", "supply"))
@@ -160,7 +159,8 @@ def _advance_hose_kernel(state, hose, x, v, u_cmd, force_out, c, hc):
     As the hoseless kernel: chamber volumes at x - c[_XBACK] v, the oil modulus E(p) of every node
     (with c[_OIL]; at the step's mid-pressure with c[_MIDP]), cavities kept and refilled
     (c[_REFILL]: the chamber node's in HydraulicLegs.aux, the valve port's in hose[:, 4:6]),
-    the shared supply advanced after the legs with their port flows (c[_SUPPLY])."""
+    the legs' summed port flows left in the supply block for `_advance_supply` (c[_SUPPLY]), which
+    the caller calls next."""
     ps, pt, beta, a1, a2, stroke = c[_PS], c[_PT], c[_BETA], c[_A1], c[_A2], c[_S]
     ci, ce, kv, kl, pcr2 = c[_CI], c[_CE], c[_KV], c[_KL], c[_PCR2]
     pmin, pmax, h = c[_PMIN], c[_PMAX], c[_DT]
@@ -331,11 +331,9 @@ def _advance_hose_kernel(state, hose, x, v, u_cmd, force_out, c, hc):
         w = vi / c[_VS]
         force_out[i] = a1 * p1 - a2 * p2 - c[_FSC] * math.exp(-w * w) * math.tanh(vi / c[_VE]) \
             - hc[HC_BEXP] * vi
-    if supply_on:
-        sup = c[_SUPBASE:_NCONST]
-        supply_step(sup, q_draw, q_ret, h)
-        c[_PS] = sup[supply_model.P_SUPPLY]
-        c[_PT] = sup[supply_model.P_RET]
+    if supply_on:  # the step's summed port flows, for hydraulic_kernel._advance_supply
+        c[_SUPBASE + supply_model.Q_DRAW] = q_draw
+        c[_SUPBASE + supply_model.Q_RETURN] = q_ret
 
 
 @njit(cache=True, nogil=True)

@@ -79,10 +79,14 @@ class HoseLegs(HydraulicLegs):
     def advance_into(self, x, v, u_cmd, force_out) -> None:
         _advance_hose_kernel(self.state, self.hose_state, x, v, u_cmd, force_out, self._c,
                              self.hose_constants)
+        if self.supply is not None:
+            hydraulic_kernel._advance_supply(self._c)
 
     def advance_from_joints(self, qpos, qvel, q_index, v_index, u_cmd, force_out) -> None:
         _advance_hose_from_joints(self.state, self.hose_state, qpos, qvel, q_index, v_index, u_cmd,
                                   force_out, self._c, self.hose_constants, self._x_buf, self._v_buf)
+        if self.supply is not None:
+            hydraulic_kernel._advance_supply(self._c)
 
     def advance(self, x, v, u_cmd, dt: float) -> np.ndarray:
         if self.dt != dt:

@@ -2,7 +2,8 @@
 options), then one linearly implicit (Rosenbrock-Euler) pressure step with the analytic 2x2
 Jacobian and the chamber volumes at the step's midpoint, pressure states clipped at the floor (the
 clipped volume kept as a cavity that the chamber refills before its pressure rises again) and the
-ceiling, the shared supply advanced in the same call. Equal to the numpy equations of
+ceiling; the shared supply advanced after it by `_advance_supply` (a call of its own, which every
+caller makes when c[_SUPPLY] is set). Equal to the numpy equations of
 stewart.physics.hydraulic_equations to rounding (tests/test_hydraulics*.py).
 
 The kernel reads its parameters from one constants vector `c`; its layout is defined here and
@@ -174,8 +175,8 @@ def _advance_kernel(state, x, v, u_cmd, force_out, c):
     midpoint), with an oil modulus E at the step's mid-pressure (c[_MIDP]), cavities kept and
     refilled (c[_REFILL]). Options (flags in c): valve (play, slew, lap, leakage decay, flow
     curves), oil (E(p), cavitation floor in c[_PMIN]), supply (the shared supply block advanced
-    after the legs with their summed port flows; its p_supply / p_return become c[_PS] / c[_PT]
-    for the next step). With every option flag off and the integration before issue 16
+    after the legs with their summed port flows, which the kernel leaves in the supply block for
+    `_advance_supply`; the caller calls it next). With every option flag off and the integration before issue 16
     (HydraulicParams.before_issue_16) the arithmetic is the pre-option kernel's, operation for
     operation (tests/test_hydraulics_options.py).
     """
@@ -333,11 +334,21 @@ def _advance_kernel(state, x, v, u_cmd, force_out, c):
         w = vi / c[_VS]
         force_out[i] = a1 * p1 - a2 * p2 - c[_FSC] * math.exp(-w * w) * math.tanh(vi / c[_VE]) \
             - c[_BEXP] * vi
-    if supply_on:
-        sup = c[_SUPBASE:_NCONST]
-        supply_step(sup, q_draw, q_ret, h)
-        c[_PS] = sup[supply_model.P_SUPPLY]
-        c[_PT] = sup[supply_model.P_RET]
+    if supply_on:  # the step's summed port flows, for _advance_supply
+        c[_SUPBASE + supply_model.Q_DRAW] = q_draw
+        c[_SUPBASE + supply_model.Q_RETURN] = q_ret
+
+
+@njit(cache=True, nogil=True)
+def _advance_supply(c):
+    """The shared supply block (c[_SUPPLY] set) advanced over the step just taken by the legs'
+    kernel, with the summed P- and T-port flows it left in the block; its p_supply / p_return
+    become c[_PS] / c[_PT] for the next step. Called after the legs' kernel, not from it, so that
+    a plant without a supply never compiles the supply's step (~1 s of a first run's CPU)."""
+    sup = c[_SUPBASE:_NCONST]
+    supply_step(sup, sup[supply_model.Q_DRAW], sup[supply_model.Q_RETURN], c[_DT])
+    c[_PS] = sup[supply_model.P_SUPPLY]
+    c[_PT] = sup[supply_model.P_RET]
 
 
 @njit(cache=True, nogil=True)

@@ -88,6 +88,7 @@ from stewart.physics.hydraulic_kernel import (  # the constants layout of the ke
     CONST_SUPPLY_PRESSURE,
     _advance_from_joints,
     _advance_kernel,
+    _advance_supply,
 )
 from stewart.physics.hydraulic_params import HydraulicParams
 from stewart.physics.oil import OilParams
@@ -276,12 +277,16 @@ class HydraulicLegs:
     def advance_into(self, x, v, u_cmd, force_out) -> None:
         """Advance [t_n, t_n + dt] in place (dt from prepare); write the next applied force [N]."""
         _advance_kernel(self.state, x, v, u_cmd, force_out, self._c)
+        if self.supply is not None:
+            _advance_supply(self._c)
 
     def advance_from_joints(self, qpos, qvel, q_index, v_index, u_cmd, force_out) -> None:
         """`advance_into` with x = qpos[q_index], v = qvel[v_index] (slide joints of the legs):
         the co-simulation's per-step call. Index arrays int64, the rest float64 contiguous."""
         _advance_from_joints(self.state, qpos, qvel, q_index, v_index, u_cmd, force_out, self._c,
                              self._x_buf, self._v_buf)
+        if self.supply is not None:
+            _advance_supply(self._c)
 
     def advance(self, x, v, u_cmd, dt: float) -> np.ndarray:
         """Convenience form of advance_into (validates, allocates); returns the applied force (n,) [N]."""
@@ -296,6 +301,8 @@ class HydraulicLegs:
             arrs.append(a)
         out = np.empty(n)
         _advance_kernel(self.state, arrs[0], arrs[1], arrs[2], out, self._c)
+        if self.supply is not None:
+            _advance_supply(self._c)
         return out
 
     # ---- outputs ------------------------------------------------------------------------------

@@ -10,7 +10,8 @@ Per control row, in the order of the reference loop (stewart.sim.loop._reference
 record the state (stewart.sim.recorder._record_row), the sensor model (stewart.sim.sensors.
 sense_row; the run's noise drawn in Python beforehand, the same numbers), the controller's compiled step, the command into the recorder's
 `u` (which is also the latency queue), then `substeps` times: MuJoCo's C mj_step and the
-hydraulics kernel reading the joints and writing MjData.ctrl (and, when on, the mechanism forces
+hydraulics kernel reading the joints and writing MjData.ctrl (then the shared supply's step when
+the plant has one; and, when on, the mechanism forces
 into MjData.qfrc_applied); then MuJoCo's fatal warning
 counters. Events (payload, supply, wrench) happen in Python between segments.
 """
@@ -23,7 +24,7 @@ from numba import carray, njit
 
 from controllers.linear_kernels import constant_step as kernel  # KERNEL (replaced per controller)
 from stewart.physics.hose_kernel import _advance_hose_from_joints
-from stewart.physics.hydraulic_kernel import _advance_from_joints
+from stewart.physics.hydraulic_kernel import _SUPPLY, _advance_from_joints, _advance_supply
 from stewart.physics.mechanism_forces import mechanism_forces_into
 from stewart.sim.fast_mujoco import double_pointer_at, mj_step
 from stewart.sim.recorder import _record_row, _record_sensors
@@ -48,6 +49,7 @@ def segment(row0, row_end, mj, plant, rec, ctl, sens):
     s_cfg, s_noise, s_state, i_p1, i_p2, pos_meas, vel_meas = sens
     n_legs = state.shape[0]
     n_est = est_out.shape[0]
+    supply_on = hc[_SUPPLY] != 0.0  # the shared supply, advanced after the legs' kernel
     for row in range(row0, row_end):
         tk = t[row]
         # MuJoCo's efc arrays move in its arena from step to step: read the live pointer.
@@ -91,6 +93,8 @@ def segment(row0, row_end, mj, plant, rec, ctl, sens):
                                           hose_c, x_buf, v_buf)
             else:
                 _advance_from_joints(state, qpos, qvel, slide_q, slide_v, cmd, ctrl, hc, x_buf, v_buf)
+            if supply_on:
+                _advance_supply(hc)
             if mech_on:  # explicit mechanism forces (stewart.physics.mechanism_forces)
                 mechanism_forces_into(qpos, qvel, qfrc, mech)
         total = 0
