@@ -316,24 +316,25 @@ def test_the_real_commands_that_simulate_nothing_start_nothing(monkeypatch, caps
     assert ("helper",) not in calls and ("warmup",) not in calls  # ... and started nothing
 
 
-def test_bad_input_starts_no_warmup_and_a_bad_scenario_no_helper(monkeypatch, capsys, tmp_path):
+def test_bad_input_starts_no_warmup_and_a_missing_scenario_no_helper(monkeypatch, capsys, tmp_path):
     import stewart.cli as cli
 
     calls = []
     _record_starts(monkeypatch, calls)
     _tty(monkeypatch, True, True)
     assert cli.console_main(["run", str(tmp_path / "no_such.toml")]) == cli.EXIT_BAD_INPUT
-    assert ("helper",) not in calls and ("warmup",) not in calls  # the scenario is read first
+    assert ("helper",) not in calls and ("warmup",) not in calls  # no file, no helper
+    # a file that is found starts the helper before it is read (the reading imports the
+    # simulator): a bad one ends it with the command, and no warm-up follows the error
     bad = tmp_path / "bad.toml"
     bad.write_text('name = "x"\nduration_s = "long"\n')
     assert cli.console_main(["run", str(bad)]) == cli.EXIT_BAD_INPUT
-    assert ("helper",) not in calls and ("warmup",) not in calls
-    # a valid scenario with a bad option found after it is read: the helper had started, ends with
-    # the command, and no warm-up follows the error
+    assert calls == [("stop",), ("helper",), ("stop",)]
+    # a valid scenario with a bad option found after it is read: the same
     (tmp_path / "file").write_text("")
     code = cli.console_main(["run", "heave_sine", "--out", str(tmp_path / "file"), "--no-figures"])
     assert code == cli.EXIT_BAD_INPUT
-    assert calls == [("stop",), ("stop",), ("helper",), ("stop",)]
+    assert calls == [("stop",), ("helper",), ("stop",), ("helper",), ("stop",)]
     assert "stewart: error:" in capsys.readouterr().err
 
 

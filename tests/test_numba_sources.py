@@ -139,3 +139,24 @@ def test_an_edited_kernel_module_of_the_package_reaches_its_cached_callers(tmp_p
     assert (found, hits) == ("cleared", 0) and after != before  # the cached hose kernel dropped, compiled anew ...
     fresh = tmp_path / "empty_cache"
     assert run(NUMBA_CACHE_DIR=str(fresh)) == ("cleared", after, 0)  # ... as an empty cache compiles it, bit for bit
+
+
+def test_the_clear_of_a_fresh_cache_does_not_import_numba(tmp_path, monkeypatch):
+    """A first import on an empty cache folder (a fresh install) has nothing to delete: the check
+    answers "cleared" without importing numba (~0.45 s before the first run's helper starts); a
+    cache file of a kernel module there is seen, so the check goes on to numba's locators."""
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
+    code = "import sys, stewart; print(stewart._NUMBA_CACHE, 'numba' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["cleared", "False"]
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "numba"))
+    modules = numba_sources.kernel_sources()
+    assert not numba_sources._may_hold_cache(modules)  # the marker alone is not a cache file
+    stale = tmp_path / "numba" / "some" / "folder" / f"{modules[0].stem}.kernel-12.py311.nbi"
+    stale.parent.mkdir(parents=True)
+    stale.write_bytes(b"")
+    assert numba_sources._may_hold_cache(modules)
+    other = tmp_path / "numba" / "unrelated_module.kernel-3.py311.nbi"  # not one of ours: kept
+    other.write_bytes(b"")
+    stale.unlink()
+    assert not numba_sources._may_hold_cache(modules)

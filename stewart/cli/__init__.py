@@ -229,7 +229,7 @@ SIMULATING = ("run", "compare", "sweep", "tune", "freqresp")
 def console_main(argv=None) -> int:
     """The `stewart` console script (and `python -m stewart`): main(). A simulating command on a
     cold numba cache starts the helper that compiles the shared kernels beside it once its
-    scenario (or sweep) file is read and checked (common.start_compile_helper;
+    scenario file is found (a sweep's once it is read and checked; common.start_compile_helper;
     stewart.sim.cold_start; it ends with the command), and afterwards, when both stdout and
     stderr are a terminal (or STEWART_WARMUP=1 asks for it), the warm-up of every controller's
     compiled loop in the background (stewart.scenario.warmup). STEWART_NO_WARMUP=1 turns both

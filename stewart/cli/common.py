@@ -36,9 +36,11 @@ _HELPER_WANTED = [False]  # set by the console script for a simulating command (
 
 
 def start_compile_helper() -> None:
-    """Once a simulating command's input is read and checked (a bad file starts nothing): the
-    process that compiles the shared kernels beside it on a cold numba cache
-    (stewart.sim.cold_start), when the console script asked for it (console_main)."""
+    """Once a simulating command's input file is found (a missing file starts nothing; a run
+    starts it before reading the scenario, whose reading imports most of the simulator, ~0.8 s on
+    the helper's critical path): the process that compiles the shared kernels beside it on a cold
+    numba cache (stewart.sim.cold_start), when the console script asked for it (console_main). It
+    ends with the command, a bad input included."""
     if _HELPER_WANTED[0]:
         from stewart.sim import cold_start
 
@@ -129,6 +131,9 @@ def _scenario_path(arg: str) -> Path:
 
 
 def _load(args):
+    path = _scenario_path(args.scenario)
+    if path.is_file():
+        start_compile_helper()  # before the simulator's modules load; a bad file ends it with the command
     from stewart.scenario.schema import load_scenario
 
     data_dirs = []
@@ -141,13 +146,12 @@ def _load(args):
         from stewart.scenario.overrides import assignments
 
         values = assignments(args.set)  # every --set checked before the scenario is read
-    scenario = load_scenario(_scenario_path(args.scenario), data_dirs=data_dirs)
+    scenario = load_scenario(path, data_dirs=data_dirs)
     if values:
         from stewart.scenario.overrides import with_values
 
         scenario = with_values(scenario, values)
     scenario = scenario.with_overrides(duration_s=args.duration, seed=args.seed)
-    start_compile_helper()
     return scenario
 
 

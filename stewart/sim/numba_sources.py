@@ -120,10 +120,31 @@ def _segments() -> list[pathlib.Path]:
     return sorted(cache_dir().glob("segment_*.py"))
 
 
+def _may_hold_cache(modules) -> bool:
+    """False when numba certainly holds no cache file of `modules`, told without importing numba
+    (~0.45 s, which a first run would pay before its compile helper starts): with NUMBA_CACHE_DIR
+    no `<stem>.*.nbi|nbc` under it; otherwise no such file in a module's writable __pycache__ (the
+    in-tree place numba chooses first). True whenever it cannot tell (a read-only folder, where
+    numba's own locators decide)."""
+    stems = {m.stem for m in modules}
+    where = os.environ.get("NUMBA_CACHE_DIR", "")
+    if where:
+        return any(f.name.split(".", 1)[0] in stems for f in pathlib.Path(where).rglob("*.nb[ic]"))
+    for folder in {pathlib.Path(m).parent for m in modules}:
+        cache = folder / "__pycache__"
+        if not os.access(cache if cache.exists() else folder, os.W_OK):
+            return True
+        if any(f.name.split(".", 1)[0] in stems for f in cache.glob("*.nb[ic]")):
+            return True
+    return False
+
+
 def _clear(modules) -> None:
     """Delete numba's index and data files of `modules` in the folder numba's locators choose for
     each (the first that accepts it, as numba does; it names each file
     `<module stem>.<function>-<line>.pyXY.nbi|nbc`)."""
+    if not _may_hold_cache(modules):
+        return  # nothing to delete (a fresh install or cache folder)
     from numba.core import caching
 
     def probe():  # a stand-in function for the locators, which read only its first line number
