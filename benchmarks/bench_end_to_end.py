@@ -162,9 +162,11 @@ def cold_start(repeat: int = 1, scenario: str = "heave_sine", duration: float = 
     cache stays as it is), whole process with its helper, against the same run once numba's cache
     holds its compiled loop (`warm(["afsmc"])`): the difference is what compiling costs the user.
     The process is the console script's (`console_main`) with a timer around the wait for the
-    helper, so the table also gives the critical path on two free cores: max(the main process's
-    CPU before it waits, the helper's CPU) + the main process's CPU after; on a loaded machine the
-    wall time shows the load, not the parallel compilation."""
+    helper and one at its start, so the table also gives the critical path on two free cores:
+    max(the main process's CPU before it waits, its CPU when it started the helper + the helper's
+    CPU) + the main process's CPU after (the helper's start was left out before 2026-12-17, which
+    understated the path by the time the run took to start it); on a loaded machine the wall time
+    shows the load, not the parallel compilation."""
     base = {k: v for k, v in os.environ.items() if k != "STEWART_NO_WARMUP"}
     args = ["run", scenario, "--no-figures", "--duration", f"{duration:g}"]
     print(f"## First run after install: `stewart {' '.join(args)}` on an empty numba cache "
@@ -187,15 +189,17 @@ def cold_start(repeat: int = 1, scenario: str = "heave_sine", duration: float = 
 
     w_wall, w_path = med(warm_runs, "wall"), med(warm_runs, "path")
     print("| first run on an empty cache | wall [s] | CPU, all processes [s] | main CPU before the wait / "
-          "helper CPU / main CPU after [s] | critical path on 2 free cores [s] | its extra over the warm run [s] |")
+          "helper started at / helper CPU / main CPU after [s] | critical path on 2 free cores [s] | "
+          "its extra over the warm run [s] |")
     print("|---|---|---|---|---|---|")
     for label, _ in COLD_MODES:
         runs = rows[label]
         print(f"| {label} | {med(runs, 'wall'):.2f} | {med(runs, 'cpu'):.2f} | {med(runs, 'before'):.2f} / "
-              f"{med(runs, 'helper'):.2f} / {med(runs, 'after'):.2f} | {med(runs, 'path'):.2f} | "
+              f"{med(runs, 'helper_start'):.2f} / {med(runs, 'helper'):.2f} / {med(runs, 'after'):.2f} | "
+              f"{med(runs, 'path'):.2f} | "
               f"{med(runs, 'path') - w_path:+.2f} |")
     print(f"| the same run, its loop in the cache (warm) | {w_wall:.2f} | {med(warm_runs, 'cpu'):.2f} | "
-          f"{med(warm_runs, 'before'):.2f} / - / {med(warm_runs, 'after'):.2f} | {w_path:.2f} | |")
+          f"{med(warm_runs, 'before'):.2f} / - / - / {med(warm_runs, 'after'):.2f} | {w_path:.2f} | |")
     print(f"load average after: {_load()}\n")
 
 
@@ -208,7 +212,7 @@ def _first_run(args: list[str], env: dict) -> dict:
     if proc.returncode not in (0, 1):
         raise SystemExit(f"first run exited {proc.returncode}:\n{proc.stderr[-2000:]}")
     r = json.loads(proc.stdout.strip().splitlines()[-1])
-    r.update(wall=wall, cpu=cpu, path=max(r["before"], r["helper"]) + r["after"])
+    r.update(wall=wall, cpu=cpu, path=max(r["before"], r["helper_start"] + r["helper"]) + r["after"])
     return r
 
 
@@ -217,22 +221,29 @@ def _first_run_child(args: list[str]) -> dict:
     c0 = time.process_time()
     from stewart.sim import cold_start
 
-    marks = []
-    wait = cold_start.await_helper
+    marks, started = [], []
+    wait, start = cold_start.await_helper, cold_start.start_helper
 
     def timed_wait(*a, **k):
         before = time.process_time()
         wait(*a, **k)
         marks.append((before, time.process_time()))
 
-    cold_start.await_helper = timed_wait
+    def timed_start(*a, **k):
+        out = start(*a, **k)
+        if out:
+            started.append(time.process_time())
+        return out
+
+    cold_start.await_helper, cold_start.start_helper = timed_wait, timed_start
     from stewart.cli import console_main
 
     console_main(args)
     end = time.process_time()
     first = marks[0] if marks else (end, end)
     helper = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return {"before": first[0] - c0, "after": end - first[1], "helper": helper.ru_utime + helper.ru_stime}
+    return {"before": first[0] - c0, "after": end - first[1], "helper": helper.ru_utime + helper.ru_stime,
+            "helper_start": (started[0] - c0) if started else 0.0}
 
 
 # ------------------------------------------------------------------------------ phases (child)
