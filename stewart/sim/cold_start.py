@@ -24,7 +24,8 @@ before this rule).
 The pieces every reference-loop run compiles first (the recorder row and the hydraulics kernel,
 ~4 s of CPU together) compile in parallel: a simulating command on a cold cache (the console
 script, stewart.cli) starts `start_helper()` (one process, `python -m stewart.sim.cold_start`,
-which compiles them into numba's cache and writes a marker) before it loads the simulation,
+which compiles them into numba's cache and writes a marker) once its scenario file is found,
+before reading it loads the simulation (a bad file ends the helper with the command),
 compiles the plan's kernels and the controller's own meanwhile (`precompile_compute`), and waits
 for it before the first row (`await_helper`); the console script ends it with the command
 (`stop_helper`). Not on a single core; STEWART_NO_WARMUP=1 turns it off. The recorder row goes to
