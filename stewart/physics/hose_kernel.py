@@ -83,7 +83,8 @@ from stewart.physics.hydraulic_kernel import (
 )
 from stewart.physics.oil import beta_eff
 
-# this kernel compiles in the hoseless kernel's helpers, the oil modulus and the supply step
+# this kernel compiles in the hoseless kernel's helpers and the oil modulus, and freezes in the supply
+# block's layout (its step is hydraulic_kernel._advance_supply, called after this kernel)
 _drop_stale_kernel_cache("hose_kernel", ("hydraulic_kernel", "valve", "oil", "supply"))
 
 HC_CV, HC_L, HC_R, HC_SENSE, HC_THETA, HC_BEXP, HC_VHALF = range(7)
