@@ -300,9 +300,7 @@ class HydraulicLegs:
                 raise ConfigError(f"HydraulicLegs.advance: {name} contains non-finite values")
             arrs.append(a)
         out = np.empty(n)
-        _advance_kernel(self.state, arrs[0], arrs[1], arrs[2], out, self._c)
-        if self.supply is not None:
-            _advance_supply(self._c)
+        self.advance_into(arrs[0], arrs[1], arrs[2], out)
         return out
 
     # ---- outputs ------------------------------------------------------------------------------
