@@ -2,7 +2,8 @@
 
 Pinocchio batched (stewart.sim.pinocchio_batch) against Pinocchio one call per sample; the compiled
 leg arithmetic against its numpy twin and against the closed form of stewart.physics.leg_geometry;
-the compiled joint angles against the numpy `joint_angles`; the lazy reference forces.
+the compiled joint angles against the numpy `joint_angles` and the choice between them on a cold cache;
+the lazy reference forces.
 """
 
 import numpy as np
@@ -100,6 +101,40 @@ def test_compiled_jointangles_and_distances_equal_the_numpy_ones(setup):
     # angle by up to sqrt(2e-16) ~ 1e-8 rad: compare the cosines, which both sides round alike
     assert np.abs(np.cos(cone) - np.cos(ncone)).max() < TOL
     assert np.abs(dist - leg_axis_distances(geometry, s.position, s.quaternion)).max() < TOL
+    # the numpy path of angles_and_distances itself (a first run's, while numba's cache lacks the kernels)
+    m1, m2, mcone, mdist = angles_and_distances(geometry, s.position, s.quaternion, compiled=False)
+    assert np.abs(q1 - m1).max() < TOL and np.abs(q2 - m2).max() < TOL
+    assert np.abs(np.cos(cone) - np.cos(mcone)).max() < TOL
+    assert mdist.shape == dist.shape and np.abs(dist - mdist).max() < TOL
+
+
+def test_limit_checks_compile_nothing_on_a_cold_cache_unless_the_run_is_long(setup, monkeypatch):
+    """compiled=None: numpy while the kernels are neither compiled nor in numba's cache and the
+    samples are few (a first run's checks compile nothing); the kernels past COLD_NUMPY_SAMPLES."""
+    from stewart.physics import mechanical_limits as ml
+
+    platform, _, _, _, s = setup
+    geometry = JointGeometry.from_platform(platform)
+    called = []
+
+    def kernel(name):
+        def run(*args):
+            called.append(name)
+        return run
+
+    monkeypatch.setattr(ml, "is_ready", lambda dispatcher, args: False)
+    monkeypatch.setattr(ml, "_angle_rows", kernel("angles"))
+    monkeypatch.setattr(ml, "_pair_distances", kernel("pairs"))
+    q1, _, _, dist = angles_and_distances(geometry, s.position, s.quaternion)
+    assert called == [] and np.isfinite(q1).all() and np.isfinite(dist).all()
+    monkeypatch.setattr(ml, "COLD_NUMPY_SAMPLES", s.position.shape[0] - 1)
+    angles_and_distances(geometry, s.position, s.quaternion)
+    assert called == ["angles", "pairs"]
+    called.clear()
+    monkeypatch.setattr(ml, "COLD_NUMPY_SAMPLES", 10 ** 9)
+    monkeypatch.setattr(ml, "is_ready", lambda dispatcher, args: True)  # in the cache: the kernels
+    angles_and_distances(geometry, s.position, s.quaternion)
+    assert called == ["angles", "pairs"]
 
 
 def test_reference_forces_equal_one_pinocchio_call_per_sample(setup):

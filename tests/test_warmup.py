@@ -1,6 +1,10 @@
 """The warm-up of numba's cache (stewart.scenario.warmup): its marker, its key, when it starts."""
 
 import json
+import os
+import subprocess
+import sys
+import textwrap
 
 import pytest
 
@@ -44,3 +48,24 @@ def test_warm_compiles_a_controller_loop_and_reports_it(cache):
     out = warmup.warm(["pid"], progress=done.append)
     assert [(name, note) for name, _, note in out] == [("pid", "ok")] and done[0].startswith("pid")
     assert not (folder / "warm.json").exists()  # a partial warm-up writes no marker
+
+
+def test_warm_fills_the_cache_with_the_limit_checks_a_first_run_leaves_to_numpy(tmp_path):
+    # In fresh processes on an empty numba cache: a short run's checks take numpy (the kernels are
+    # not compiled), until the warm-up's _compile_checks has put them in the cache.
+    probe = textwrap.dedent("""
+        from stewart.physics import mechanical_limits as ml
+        from stewart.physics.platform_model import load_platform
+        p = load_platform()
+        ml.angles_and_distances(ml.JointGeometry.from_platform(p), p.home_position[None], p.home_quaternion[None])
+        print(len(ml._angle_rows.signatures), len(ml._pair_distances.signatures))
+    """)
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba"))
+
+    def run(code):
+        return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                              env=env).stdout.split()
+
+    assert run(probe) == ["0", "0"]  # cold: numpy, nothing compiled
+    run("from stewart.scenario.warmup import _compile_checks; _compile_checks()")
+    assert run(probe) == ["1", "1"]  # loaded from the cache the warm-up filled

@@ -38,6 +38,7 @@ import numpy as np
 from numba import njit
 
 from stewart.core.errors import ConfigError, ReachabilityError
+from stewart.core.numba_ready import is_ready
 from stewart.core.rotations import quat_to_matrix
 
 __all__ = ["JointGeometry", "MechanicalLimits", "angles_and_distances", "check_mechanical_limits",
@@ -235,20 +236,41 @@ def leg_axis_distances(geometry: JointGeometry, positions, quaternions, *, axes=
     return out
 
 
-def angles_and_distances(geometry: JointGeometry, positions, quaternions):
-    """(q1, q2, cone) as `joint_angles` and the distances of `leg_axis_distances`, compiled: one
-    pass for the angles and the top points, one for the 15 pair distances."""
+# Samples below which `angles_and_distances` takes the numpy twins while numba's cache lacks the
+# kernels: they cost ~4.4 us per sample more (2-core VM: 211 against 35 ms for 40k samples) where
+# compiling the two kernels costs ~1.0 s of CPU once per machine, so a first run on a new install
+# loses at most ~0.45 s by them and a short one saves the compilation (rent or buy).
+COLD_NUMPY_SAMPLES = 100_000
+
+
+def angles_and_distances(geometry: JointGeometry, positions, quaternions, *, compiled: bool | None = None):
+    """(q1, q2, cone) as `joint_angles` and the distances of `leg_axis_distances`: compiled, one
+    pass for the angles and the top points, one for the 15 pair distances; or their numpy twins
+    (the same formulas, equal to rounding: tests/test_references.py). compiled=None: the kernels
+    when numba's cache holds them (or this process compiled them) or there are more than
+    COLD_NUMPY_SAMPLES samples, numpy otherwise (the first run after installing compiles nothing
+    for its checks; the warm-up compiles them)."""
     rot = quat_to_matrix(np.asarray(quaternions, dtype=float))
     trans = np.ascontiguousarray(positions, dtype=float)
     n = trans.shape[0]
     q1, q2, cone, top = np.empty((n, N_LEGS)), np.empty((n, N_LEGS)), np.empty((n, N_LEGS)), np.empty((n, N_LEGS, 3))
     base = np.ascontiguousarray(geometry.base_points, dtype=float)
-    _angle_rows(rot, trans, np.ascontiguousarray(geometry.top_points, dtype=float), base,
-                np.ascontiguousarray(geometry.barrel_rotations, dtype=float),
-                np.ascontiguousarray(geometry.top_axes, dtype=float), q1, q2, cone, top)
     ia = np.array([a for a, _ in PAIRS], dtype=np.int64)
     ib = np.array([b for _, b in PAIRS], dtype=np.int64)
     dist = np.empty((n, ia.size))
+    angle_args = (rot, trans, np.ascontiguousarray(geometry.top_points, dtype=float), base,
+                  np.ascontiguousarray(geometry.barrel_rotations, dtype=float),
+                  np.ascontiguousarray(geometry.top_axes, dtype=float), q1, q2, cone, top)
+    if compiled is None:
+        compiled = n > COLD_NUMPY_SAMPLES or (
+            is_ready(_angle_rows, angle_args) and is_ready(_pair_distances, (base, top, ia, ib, dist)))
+    if not compiled:
+        axes = _leg_axes(geometry, trans, np.asarray(quaternions, dtype=float))
+        q1, q2, cone = joint_angles(geometry, trans, quaternions, axes=axes)
+        top = axes[0]
+        dist = _segment_distance(base[ia][None], top[:, ia], base[ib][None], top[:, ib])
+        return q1, q2, cone, dist
+    _angle_rows(*angle_args)
     _pair_distances(base, top, ia, ib, dist)
     return q1, q2, cone, dist
 

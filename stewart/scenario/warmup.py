@@ -7,7 +7,8 @@ controller's loop costs several seconds of CPU to compile once per machine (BENC
 user waits for"). Until it is in the cache, runs take the reference loop (stewart.sim.cold_start:
 the same series). `warm()` compiles the loop of every built-in controller that has a compiled
 step, and the kernels of `prepare`, by running a two-row plan of the bundled heave_sine scenario
-with loop="fast", in parallel processes (one per core, at most 3).
+with loop="fast", in parallel processes (one per core, at most 3), then the kernels of prepare's
+limit checks (which a short run takes only from the cache).
 
 Two ways it runs:
 - `stewart warmup` (in the foreground, with one line per controller; for install scripts and CI);
@@ -76,6 +77,18 @@ def _warm_one(name: str) -> tuple[str, float, str]:
     return name, time.perf_counter() - start, note
 
 
+def _compile_checks() -> None:
+    """Compile prepare's joint-angle and leg-clearance kernels into numba's cache: a run takes their
+    numpy twins until they are there (stewart.physics.mechanical_limits.COLD_NUMPY_SAMPLES), so the
+    two-row runs of `_warm_one` do not compile them."""
+    from stewart.physics.mechanical_limits import JointGeometry, angles_and_distances
+    from stewart.physics.platform_model import load_platform
+
+    platform = load_platform()
+    angles_and_distances(JointGeometry.from_platform(platform), platform.home_position[None],
+                         platform.home_quaternion[None], compiled=True)
+
+
 def _workers(n_jobs: int) -> int:
     try:
         cores = len(os.sched_getaffinity(0))
@@ -109,6 +122,7 @@ def warm(controllers=None, *, progress=None) -> list[tuple[str, float, str]]:
                 done.append(fut.result())
                 if progress is not None:
                     progress(f"{done[-1][0]:<10} {done[-1][1]:6.1f} s  {done[-1][2]}")
+    _compile_checks()
     if controllers is None and all(note == "ok" for _, _, note in done):
         from stewart.sim import cold_start
 

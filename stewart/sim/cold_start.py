@@ -41,6 +41,8 @@ import subprocess
 import sys
 import time
 
+from stewart.core.numba_ready import is_ready
+
 __all__ = ["DEFAULT_BUDGET_STEPS", "PIECES_MARKER", "await_helper", "budget_steps", "choose_compiled", "claim_recorder",
            "compile_pieces", "is_ready", "precompile_compute", "reference_steps", "start_helper", "stop_helper"]
 
@@ -59,22 +61,6 @@ def budget_steps() -> int:
         return max(0, int(raw)) if raw.strip() else DEFAULT_BUDGET_STEPS
     except ValueError:
         return DEFAULT_BUDGET_STEPS
-
-
-def is_ready(dispatcher, args) -> bool:
-    """Whether calling the numba `dispatcher` with `args` compiles nothing: compiled in this
-    process, or in numba's on-disk cache for this machine (its index holds the signature under
-    the key numba itself looks up, numba.core.caching.Cache._index_key). A numba without these
-    internals answers True (the caller compiles, as without this check)."""
-    try:
-        sig = tuple(dispatcher.typeof_pyval(a) for a in args)
-        if sig in dispatcher.overloads:
-            return True
-        cache = dispatcher._cache
-        key = cache._index_key(sig, dispatcher.targetctx.codegen())
-        return key in cache._cache_file._load_index()
-    except Exception:  # another numba: keep the old behaviour
-        return True
 
 
 def choose_compiled(segment, args, r, *, forced: bool = False) -> bool:
