@@ -93,11 +93,40 @@ def test_old_integration_is_bit_identical_to_the_pre_option_kernel(options):
         snaps = _drive(legs)
         assert len(snaps) == len(_GOLDEN[name])
         for (st, f), (gs, gf) in zip(snaps, _GOLDEN[name]):
-            np.testing.assert_array_equal(st, np.array(gs))
-            np.testing.assert_array_equal(f, np.array(gf))
+            # Stored on another machine (an Intel CPU): IEEE arithmetic and sqrt give the same bits
+            # anywhere, but libm's exp/tanh (the force's Stribeck term) may differ by an ulp, and a
+            # compiler that fused multiply-adds would round each step differently; 1200 steps of
+            # this stable integrator keep such rounding near 1e-14 relative, where any changed term
+            # moves the numbers by far more than 1e-10 relative.
+            gs = np.array(gs)
+            np.testing.assert_allclose(st[:, :2], gs[:, :2], rtol=1e-10, atol=1e-3)  # [Pa], ~2e7
+            np.testing.assert_allclose(st[:, 2:], gs[:, 2:], rtol=1e-10, atol=1e-12)  # spool [-], [1/s]
+            np.testing.assert_allclose(f, np.array(gf), rtol=1e-10, atol=1e-6)  # [N], ~4e4
         assert np.all(legs.aux[:, 1:] >= 0.0)
         if name == "low_pressure":  # the floor was hit: the lost volume is recorded
             assert np.any(legs.cavitation_volume_m3 > 0.0)
+
+
+@pytest.mark.parametrize("params", [P, P_OLD], ids=["default", "before issue 16"])
+def test_the_kernel_without_option_code_computes_the_full_kernels_numbers(params):
+    # HydraulicLegs takes _advance_kernel_plain when neither valve nor oil options are on; it must
+    # be the full kernel with those branches removed: the same bits, in one process.
+    from stewart.physics import hydraulic_kernel as hk
+
+    for supply in (None, SupplyParams(pump_max_flow_m3_per_s=4e-4)):
+        runs = []
+        for kernel in (hk._advance_kernel, hk._advance_kernel_plain):
+            legs = HydraulicLegs(params, 6, dt=5e-4, supply=supply)
+            assert legs._plain
+            legs.set_hold(np.linspace(0.02, 0.48, 6), 3010.0)
+            legs._plain = kernel is hk._advance_kernel_plain  # the full kernel on the same plant
+            runs.append(_drive(legs, n_steps=600))
+        for (st, f), (gs, gf) in zip(*runs):
+            np.testing.assert_array_equal(st, gs)
+            np.testing.assert_array_equal(f, gf)
+    assert not HydraulicLegs(P, 6, valve=ValveParams())._plain
+    assert not HydraulicLegs(P, 6, oil=OIL_AIR)._plain
+    assert HydraulicLegs(P, 6, oil=OilParams(air_fraction=0.0, pressure_slope=0.0))._plain  # E constant
 
 
 def test_valve_with_inactive_features_is_bit_identical():

@@ -88,6 +88,8 @@ from stewart.physics.hydraulic_kernel import (  # the constants layout of the ke
     CONST_SUPPLY_PRESSURE,
     _advance_from_joints,
     _advance_kernel,
+    _advance_kernel_plain,
+    _advance_plain_from_joints,
     _advance_supply,
 )
 from stewart.physics.hydraulic_params import HydraulicParams
@@ -189,6 +191,9 @@ class HydraulicLegs:
             c[_PATM] = _ATM_PA
             c[_PMIN] = oil.cavitation_pressure_pa
         self._c = c
+        # Without valve and oil options the kernel compiled without their code (the same numbers;
+        # a first run compiles less): hydraulic_kernel._make_advance_kernel.
+        self._plain = bool(c[_VALVE] == 0.0 and c[_OIL] == 0.0)
         self.supply: Supply | None = None
         self.dt: float | None = None
         if supply is not None:
@@ -276,15 +281,15 @@ class HydraulicLegs:
     # ---- stepping -----------------------------------------------------------------------------
     def advance_into(self, x, v, u_cmd, force_out) -> None:
         """Advance [t_n, t_n + dt] in place (dt from prepare); write the next applied force [N]."""
-        _advance_kernel(self.state, x, v, u_cmd, force_out, self._c)
+        (_advance_kernel_plain if self._plain else _advance_kernel)(self.state, x, v, u_cmd, force_out, self._c)
         if self.supply is not None:
             _advance_supply(self._c)
 
     def advance_from_joints(self, qpos, qvel, q_index, v_index, u_cmd, force_out) -> None:
         """`advance_into` with x = qpos[q_index], v = qvel[v_index] (slide joints of the legs):
         the co-simulation's per-step call. Index arrays int64, the rest float64 contiguous."""
-        _advance_from_joints(self.state, qpos, qvel, q_index, v_index, u_cmd, force_out, self._c,
-                             self._x_buf, self._v_buf)
+        advance = _advance_plain_from_joints if self._plain else _advance_from_joints
+        advance(self.state, qpos, qvel, q_index, v_index, u_cmd, force_out, self._c, self._x_buf, self._v_buf)
         if self.supply is not None:
             _advance_supply(self._c)
 
