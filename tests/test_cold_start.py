@@ -5,6 +5,7 @@ shared pieces, and when the console script starts the helper and the background 
 from __future__ import annotations
 
 import copy
+import json
 import subprocess
 import sys
 import textwrap
@@ -239,24 +240,60 @@ def test_the_recorder_row_is_compiled_by_whichever_side_claims_it_first(plan, mo
 
 
 @pytest.mark.slow
-def test_the_helper_compiles_what_the_reference_loop_calls(tmp_path):
-    # The helper's argument types must be the loop's: otherwise the run compiles them again.
+@pytest.mark.parametrize("scenario, kernel", [("heave_sine", "_advance_plain_from_joints"),
+                                              ("valve_overlap", "_advance_from_joints")])
+def test_the_helper_compiles_what_the_reference_loop_calls(tmp_path, scenario, kernel):
+    # The helper's argument types must be the loop's, and its legs' kernel the plant's: otherwise
+    # the run compiles them again.
     env = {**__import__("os").environ, "NUMBA_CACHE_DIR": str(tmp_path), "STEWART_CACHE_DIR": str(tmp_path)}
-    subprocess.run([sys.executable, "-m", "stewart.sim.cold_start"], env=env, check=True)
-    assert (tmp_path / "fast_loop" / "pieces.json").is_file()
+    plant = cold_start.plant_kind(scenario_path(scenario))
+    subprocess.run([sys.executable, "-m", "stewart.sim.cold_start", plant], env=env, check=True)
+    marker = json.loads((tmp_path / "fast_loop" / "pieces.json").read_text())
+    assert marker["plants"] == [plant]
     code = textwrap.dedent(f"""
         from stewart.scenario.plan import prepare
         from stewart.scenario.runner import run_prepared
         from stewart.scenario.schema import load_scenario
         from stewart.physics import hydraulic_kernel
         from stewart.sim import recorder
-        plan = prepare(load_scenario({str(scenario_path("heave_sine"))!r}).with_overrides(duration_s=0.05), ["pid"])
+        plan = prepare(load_scenario({str(scenario_path(scenario))!r}).with_overrides(duration_s=0.05), ["pid"])
         run_prepared(plan, ["pid"], loop="reference")
-        for f in (recorder._record_row, hydraulic_kernel._advance_from_joints):
+        for f in (recorder._record_row, hydraulic_kernel.{kernel}):
             print(sum(f.stats.cache_misses.values()), sum(f.stats.cache_hits.values()))
     """)
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["0", "1", "0", "1"]  # no miss: loaded from the helper's cache
+
+
+def test_the_helper_is_told_the_plant_by_a_peek_at_the_scenario_file(tmp_path):
+    assert cold_start.plant_kind(scenario_path("heave_sine")) == "plain"
+    assert cold_start.plant_kind(scenario_path("valve_overlap")) == "options"  # [valve]
+    assert cold_start.plant_kind(scenario_path("aerated_oil")) == "options"  # [oil]
+    hose = tmp_path / "hose.toml"
+    hose.write_text('name = "h"\n[hose]\nlength_m = 2.0\n[valve]\nlap_fraction = 0.01\n')
+    assert cold_start.plant_kind(hose) == "hose"
+    bad = tmp_path / "bad.toml"
+    bad.write_text("name = \n")  # the run reports it; the helper guesses the default plant
+    assert cold_start.plant_kind(bad) == "plain" and cold_start.plant_kind(tmp_path / "none.toml") == "plain"
+    for plant in cold_start.PLANTS:
+        legs = cold_start._legs_of(plant)
+        assert (type(legs).__name__ == "HoseLegs") == (plant == "hose")
+        assert legs._plain == (plant != "options")
+
+
+def test_the_pieces_marker_collects_the_plants_of_these_sources(monkeypatch, tmp_path):
+    from stewart.sim import compile_cache
+
+    monkeypatch.setattr(compile_cache, "cache_dir", lambda: tmp_path)
+    assert not cold_start.pieces_ready("plain")
+    cold_start.mark_pieces(["plain"])
+    cold_start.mark_pieces(["options"])
+    assert cold_start.pieces_ready("plain") and cold_start.pieces_ready("options")
+    assert not cold_start.pieces_ready("hose")
+    compile_cache.write_marker("pieces.json", {"key": "other sources", "plants": ["hose"]})
+    assert not cold_start.pieces_ready("hose")
+    cold_start.mark_pieces(["plain"])  # another version's plants are not kept
+    assert compile_cache.read_marker("pieces.json")["plants"] == ["plain"]
 
 
 # ------------------------------------------------------------------ the console script's choices
@@ -282,7 +319,7 @@ def console(monkeypatch):
 def _record_starts(monkeypatch, calls):
     from stewart.scenario import warmup
 
-    monkeypatch.setattr(cold_start, "start_helper", lambda: calls.append(("helper",)) or True)
+    monkeypatch.setattr(cold_start, "start_helper", lambda plant="plain": calls.append(("helper",)) or True)
     monkeypatch.setattr(cold_start, "stop_helper", lambda: calls.append(("stop",)))
     monkeypatch.setattr(warmup, "start_in_background", lambda: calls.append(("warmup",)) or False)
     monkeypatch.delenv("STEWART_WARMUP", raising=False)
@@ -391,8 +428,10 @@ def test_the_helper_is_not_started_when_turned_off_or_current(monkeypatch, tmp_p
     monkeypatch.setattr(cold_start, "_cores", lambda: 1)
     assert not cold_start.start_helper()  # no second core
     monkeypatch.setattr(cold_start, "_cores", lambda: 2)
-    assert cold_start.start_helper() and started[0][1:] == ["-m", "stewart.sim.cold_start"]
+    assert cold_start.start_helper() and started[0][1:] == ["-m", "stewart.sim.cold_start", "plain"]
     cold_start.await_helper()
     assert cold_start._HELPER == []
-    compile_cache.write_marker("pieces.json", {"key": compile_cache.cache_key()})
+    compile_cache.write_marker("pieces.json", {"key": compile_cache.cache_key(), "plants": ["plain"]})
     assert not cold_start.start_helper() and len(started) == 1  # the pieces are cached
+    assert cold_start.start_helper("options") and started[1][1:] == ["-m", "stewart.sim.cold_start", "options"]
+    cold_start.await_helper()

@@ -35,16 +35,17 @@ _KEPT = None  # describe() -> what an interrupted command has kept on the disk (
 _HELPER_WANTED = [False]  # set by the console script for a simulating command (console_main)
 
 
-def start_compile_helper() -> None:
+def start_compile_helper(scenario_path=None) -> None:
     """Once a simulating command's input file is found (a missing file starts nothing; a run
     starts it before reading the scenario, whose reading imports most of the simulator, ~0.8 s on
     the helper's critical path): the process that compiles the shared kernels beside it on a cold
     numba cache (stewart.sim.cold_start), when the console script asked for it (console_main). It
-    ends with the command, a bad input included."""
+    ends with the command, a bad input included. scenario_path: the run's file, whose plant picks
+    the legs' kernel the helper compiles (cold_start.plant_kind; a sweep's: the default plant's)."""
     if _HELPER_WANTED[0]:
         from stewart.sim import cold_start
 
-        cold_start.start_helper()
+        cold_start.start_helper("plain" if scenario_path is None else cold_start.plant_kind(scenario_path))
 
 
 def keeping(describe) -> None:
@@ -133,7 +134,7 @@ def _scenario_path(arg: str) -> Path:
 def _load(args):
     path = _scenario_path(args.scenario)
     if path.is_file():
-        start_compile_helper()  # before the simulator's modules load; a bad file ends it with the command
+        start_compile_helper(path)  # before the simulator's modules load; a bad file ends it with the command
     from stewart.scenario.schema import load_scenario
 
     data_dirs = []

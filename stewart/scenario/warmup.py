@@ -126,8 +126,10 @@ def warm(controllers=None, *, progress=None) -> list[tuple[str, float, str]]:
     if controllers is None and all(note == "ok" for _, _, note in done):
         from stewart.sim import cold_start
 
-        cold_start.compile_pieces()  # loaded from the cache the loops filled: a helper is not needed
-        (_cache_dir() / cold_start.PIECES_MARKER).write_text(json.dumps({"key": key}) + "\n")
+        for plant in cold_start.PLANTS:  # mostly loaded from the cache the loops filled: no helper needed
+            cold_start.compile_pieces(plant=plant)
+        (_cache_dir() / cold_start.PIECES_MARKER).write_text(
+            json.dumps({"key": key, "plants": sorted(cold_start.PLANTS)}) + "\n")
         path = _cache_dir() / _MARKER
         tmp = path.with_suffix(f".tmp{os.getpid()}")
         tmp.write_text(json.dumps({"key": key, "controllers": names}) + "\n")

@@ -21,10 +21,11 @@ first four, ~5 s for cascade and ~12 s for ARC (a run just under the budget); an
 compilation otherwise. `STEWART_COLD_BUDGET_STEPS` sets it (0: compile at once, the behaviour
 before this rule).
 
-The pieces every reference-loop run compiles first (the recorder row and the hydraulics kernel,
-~4 s of CPU together) compile in parallel: a simulating command on a cold cache (the console
-script, stewart.cli) starts `start_helper()` (one process, `python -m stewart.sim.cold_start`,
-which compiles them into numba's cache and writes a marker) once its scenario file is found,
+The pieces every reference-loop run compiles first (the recorder row and the legs' kernel of its
+plant, ~3 s of CPU together) compile in parallel: a simulating command on a cold cache (the
+console script, stewart.cli) starts `start_helper(plant_kind(file))` (one process, `python -m
+stewart.sim.cold_start PLANT`, which compiles them into numba's cache and adds PLANT to a marker;
+the plant, one of PLANTS, from a peek at the file's tables) once its scenario file is found,
 before reading it loads the simulation (a bad file ends the helper with the command),
 compiles the plan's kernels and the controller's own meanwhile (`precompile_compute`), and waits
 for it before the first row (`await_helper`); the console script ends it with the command
@@ -43,8 +44,9 @@ import time
 
 from stewart.core.numba_ready import is_ready
 
-__all__ = ["DEFAULT_BUDGET_STEPS", "PIECES_MARKER", "await_helper", "budget_steps", "choose_compiled", "claim_recorder",
-           "compile_pieces", "is_ready", "precompile_compute", "reference_steps", "start_helper", "stop_helper"]
+__all__ = ["DEFAULT_BUDGET_STEPS", "PIECES_MARKER", "PLANTS", "await_helper", "budget_steps", "choose_compiled",
+           "claim_recorder", "compile_pieces", "is_ready", "mark_pieces", "pieces_ready", "plant_kind",
+           "precompile_compute", "reference_steps", "start_helper", "stop_helper"]
 
 DEFAULT_BUDGET_STEPS = 100_000  # physics steps (50 s simulated at 0.5 ms; see above)
 
@@ -85,21 +87,76 @@ def reference_steps() -> int:
     return sum(_SPENT.values())
 
 
-def compile_pieces(*, helper: bool = False) -> None:
-    """Compile (or load) the kernels every reference-loop run calls, with the argument types the
-    loop passes (read-only slide indices as Platform's, float64 C arrays): the hydraulics kernel
-    of HydraulicLegs (no hoses), then the recorder row (stewart.sim.recorder); helper: as the
-    helper process, the recorder only unless the run that started it has claimed it."""
-    import numpy as np
+# The legs' kernel a first run's reference loop calls, by plant: without valve and oil options
+# (hydraulic_kernel._advance_kernel_plain), with them (the full kernel), with hoses (hose_kernel).
+PLANTS = ("plain", "options", "hose")
 
+
+def plant_kind(path) -> str:
+    """Which of PLANTS the scenario file at `path` runs, from a peek at its tables (tomllib only;
+    the run reads and checks the file itself): "hose" with a [hose] table, "options" with [valve]
+    or [oil], "plain" otherwise and for a file that does not parse. An [oil] of constant modulus
+    runs the plain kernel: the helper's guess then costs the run that kernel's compilation."""
+    try:
+        import tomllib
+
+        with open(path, "rb") as f:
+            doc = tomllib.load(f)
+    except (OSError, ValueError):
+        return "plain"
+    if "hose" in doc:
+        return "hose"
+    return "options" if ("valve" in doc or "oil" in doc) else "plain"
+
+
+def _legs_of(plant: str):
+    """Six legs of the default hydraulics whose per-step call is the kernel `plant` needs."""
     from stewart.physics.hydraulic_params import HydraulicParams
     from stewart.physics.hydraulics import HydraulicLegs
 
-    legs = HydraulicLegs(HydraulicParams(), 6, dt=5e-4)
+    params = HydraulicParams()
+    if plant == "hose":
+        from stewart.physics.hose import HoseParams
+        from stewart.physics.hose_legs import HoseLegs
+
+        return HoseLegs(params, 6, dt=5e-4, hose=HoseParams())
+    if plant == "options":
+        from stewart.physics.valve import ValveParams
+
+        return HydraulicLegs(params, 6, dt=5e-4, valve=ValveParams())
+    return HydraulicLegs(params, 6, dt=5e-4)
+
+
+def compile_pieces(*, helper: bool = False, plant: str = "plain") -> None:
+    """Compile (or load) the kernels every reference-loop run calls, with the argument types the
+    loop passes (read-only slide indices as Platform's, float64 C arrays): the legs' kernel of
+    `plant` (one of PLANTS), then the recorder row (stewart.sim.recorder); helper: as the helper
+    process, the recorder only unless the run that started it has claimed it."""
+    import numpy as np
+
+    legs = _legs_of(plant)
     qpos, index = np.zeros(12), _slide_index()
     legs.advance_from_joints(qpos, qpos.copy(), index, index, np.zeros(6), np.zeros(6))
     if not helper or claim_recorder(os.getpid()):
         compile_recorder(legs)
+
+
+def pieces_ready(plant: str) -> bool:
+    """Whether the pieces marker says the kernels of `plant` are in numba's cache (these sources)."""
+    from stewart.sim.compile_cache import cache_key, read_marker
+
+    data = read_marker(PIECES_MARKER)
+    return data.get("key") == cache_key() and plant in data.get("plants", ())
+
+
+def mark_pieces(plants) -> None:
+    """Add `plants` to the pieces marker (the marker of other sources or versions is replaced)."""
+    from stewart.sim.compile_cache import cache_key, read_marker, write_marker
+
+    key = cache_key()
+    data = read_marker(PIECES_MARKER)
+    known = set(data.get("plants", ())) if data.get("key") == key else set()
+    write_marker(PIECES_MARKER, {"key": key, "plants": sorted(known | set(plants))})
 
 
 def _claim_path(helper_pid: int):
@@ -150,17 +207,16 @@ def compile_recorder(legs) -> None:
     Recorder(1, 6, n_q, n_q).record(0, data, 6, legs.state, np.zeros(6), index, index, 0.5, 0, legs)
 
 
-def start_helper() -> bool:
-    """Start the helper compiling the shared pieces unless their marker is current, this process
-    may use only one core or STEWART_NO_WARMUP=1; True when started."""
+def start_helper(plant: str = "plain") -> bool:
+    """Start the helper compiling the shared pieces for `plant` (one of PLANTS; plant_kind of the
+    scenario file) unless the marker has them, this process may use only one core or
+    STEWART_NO_WARMUP=1; True when started."""
     if os.environ.get("STEWART_NO_WARMUP", "") not in ("", "0") or _HELPER or _cores() < 2:
         return False  # asked not to, already started, or no second core to compile on
-    from stewart.sim.compile_cache import cache_key, read_marker
-
     try:
-        if read_marker(PIECES_MARKER).get("key") == cache_key():
+        if pieces_ready(plant):
             return False
-        _HELPER.append(subprocess.Popen([sys.executable, "-m", "stewart.sim.cold_start"],
+        _HELPER.append(subprocess.Popen([sys.executable, "-m", "stewart.sim.cold_start", plant],
                                         stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
                                         stderr=subprocess.DEVNULL, close_fds=True))
         return True
@@ -228,14 +284,12 @@ def precompile_compute(r) -> None:
         compile_recorder(r.legs)
 
 
-def _main() -> int:
-    from stewart.sim.compile_cache import cache_key, write_marker
-
-    key = cache_key()
-    compile_pieces(helper=True)
-    write_marker(PIECES_MARKER, {"key": key})
+def _main(argv) -> int:
+    plant = argv[0] if argv and argv[0] in PLANTS else "plain"
+    compile_pieces(helper=True, plant=plant)
+    mark_pieces([plant])
     return 0
 
 
 if __name__ == "__main__":
-    raise SystemExit(_main())
+    raise SystemExit(_main(sys.argv[1:]))
