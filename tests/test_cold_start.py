@@ -258,11 +258,11 @@ def test_the_helper_compiles_what_the_reference_loop_calls(tmp_path, scenario, k
         from stewart.sim import recorder
         plan = prepare(load_scenario({str(scenario_path(scenario))!r}).with_overrides(duration_s=0.05), ["pid"])
         run_prepared(plan, ["pid"], loop="reference")
-        for f in (recorder._record_row, hydraulic_kernel.{kernel}):
+        for f in (recorder._record_row, recorder._record_sensors, hydraulic_kernel.{kernel}):
             print(sum(f.stats.cache_misses.values()), sum(f.stats.cache_hits.values()))
     """)
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
-    assert out.stdout.split() == ["0", "1", "0", "1"]  # no miss: loaded from the helper's cache
+    assert out.stdout.split() == ["0", "1"] * 3  # no miss: loaded from the helper's cache
 
 
 def test_the_helper_is_told_the_plant_by_a_peek_at_the_scenario_file(tmp_path):

@@ -194,7 +194,8 @@ def _slide_index():
 
 
 def compile_recorder(legs) -> None:
-    """Compile (or load) the recorder row as the loop calls it, on a scratch recorder."""
+    """Compile (or load) the recorder row and the sensor row as the loop calls them, on a scratch
+    recorder (a model with sensors: the sensor row is compiled too)."""
     import types
 
     import numpy as np
@@ -202,9 +203,12 @@ def compile_recorder(legs) -> None:
     from stewart.sim.recorder import Recorder
 
     n_q = 12  # sizes do not enter the compiled signatures
-    data = types.SimpleNamespace(qpos=np.zeros(n_q), qvel=np.zeros(n_q), efc_pos=np.zeros(18))
+    data = types.SimpleNamespace(qpos=np.zeros(n_q), qvel=np.zeros(n_q), efc_pos=np.zeros(18),
+                                 sensordata=np.zeros(3))
     index = _slide_index()
-    Recorder(1, 6, n_q, n_q).record(0, data, 6, legs.state, np.zeros(6), index, index, 0.5, 0, legs)
+    recorder = Recorder(1, 6, n_q, n_q, n_sensordata=3)
+    recorder.record(0, data, 6, legs.state, np.zeros(6), index, index, 0.5, 0, legs)
+    recorder.record_sensors(0, data)
 
 
 def start_helper(plant: str = "plain") -> bool:
