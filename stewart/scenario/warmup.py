@@ -128,8 +128,7 @@ def warm(controllers=None, *, progress=None) -> list[tuple[str, float, str]]:
 
         for plant in cold_start.PLANTS:  # mostly loaded from the cache the loops filled: no helper needed
             cold_start.compile_pieces(plant=plant)
-        (_cache_dir() / cold_start.PIECES_MARKER).write_text(
-            json.dumps({"key": key, "plants": sorted(cold_start.PLANTS)}) + "\n")
+        cold_start.mark_pieces(cold_start.PLANTS)
         path = _cache_dir() / _MARKER
         tmp = path.with_suffix(f".tmp{os.getpid()}")
         tmp.write_text(json.dumps({"key": key, "controllers": names}) + "\n")
